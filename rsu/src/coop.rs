@@ -146,13 +146,15 @@ impl CoopPlanner {
                 .map_or(f64::NAN, |s| s.t_arr_s);
             let last = c.last_arrival_s();
             for s in &c.slots {
-                let (role, pred, pred_arrival) = if s.id == c.leader {
-                    (Role::ClusterLeader, NO_CAR, f64::NAN)
-                } else if s.seq == 1 {
-                    (Role::StringLeader, c.leader, leader_arrival)
-                } else {
-                    let p = c.predecessor(s.id).expect("a follower has a predecessor");
-                    (Role::Follower, p.id, p.t_arr_s)
+                // Fig. 4: the first car of a lane follows the cluster leader; any
+                // other car follows the car ahead in its lane, as a follower in its
+                // string or, when it cannot close up to the string, as the leader of
+                // a string of its own behind it.
+                let (role, pred, pred_arrival) = match c.predecessor(s.id) {
+                    _ if s.id == c.leader => (Role::ClusterLeader, NO_CAR, f64::NAN),
+                    None => (Role::StringLeader, c.leader, leader_arrival),
+                    Some(p) if c.starts_string(s) => (Role::StringLeader, p.id, p.t_arr_s),
+                    Some(p) => (Role::Follower, p.id, p.t_arr_s),
                 };
                 out.push(PlanEntry {
                     k,

@@ -71,6 +71,10 @@ pub struct PlanParams {
     pub realistic: bool,
 }
 
+/// Inside a string the headway at the line is the string's headway within this
+/// fraction (the paper's 1 s, within 10 %).
+pub const STRING_HEADWAY_TOL: f64 = 0.1;
+
 /// One car's place in a plan.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Slot {
@@ -90,12 +94,25 @@ pub struct Cluster {
     pub slots: Vec<Slot>,
     /// The first car of a lane with the smallest earliest arrival (Sec. III.C).
     pub leader: u32,
+    /// The minimum headway (s) between consecutive arrivals of a string in this
+    /// cluster: t_min^h, or more for a slow string ([`min_string_headway_s`]).
+    pub headway_s: f64,
 }
 
 impl Cluster {
     /// String leaders: the first car in every lane (the cluster leader among them).
     pub fn string_leaders(&self) -> impl Iterator<Item = &Slot> {
         self.slots.iter().filter(|s| s.seq == 1)
+    }
+
+    /// Whether the car in `slot` leads a string of its own: the first in its lane, or a
+    /// car that cannot close up to its predecessor (its release, not the headway, sets
+    /// its arrival, more than [`STRING_HEADWAY_TOL`] beyond the string's headway), so
+    /// that it reaches the line on its own rather than in the string ahead.
+    pub fn starts_string(&self, slot: &Slot) -> bool {
+        self.predecessor(slot.id).is_none_or(|p| {
+            slot.t_arr_s - p.t_arr_s > self.headway_s * (1.0 + STRING_HEADWAY_TOL) + 1e-9
+        })
     }
 
     /// The car ahead of `id` in its lane's sequence, if any.
@@ -349,7 +366,8 @@ fn resequence_at_string_speed(
     mut slots: Vec<Slot>,
     obstacles: &[Obstacle],
     params: &PlanParams,
-) -> Vec<Slot> {
+) -> (Vec<Slot>, f64) {
+    let mut headway_s = params.headway_s;
     let base: Vec<f64> = seq_cars.iter().map(|c| c.release_s).collect();
     let mut leader = leader_of(&slots, candidates);
     for _ in 0..3 {
@@ -407,13 +425,14 @@ fn resequence_at_string_speed(
             break;
         };
         slots = next;
+        headway_s = local.headway_s;
         let new_leader = leader_of(&slots, candidates);
         if new_leader == leader {
             break;
         }
         leader = new_leader;
     }
-    slots
+    (slots, headway_s)
 }
 
 /// The first car of a lane with the smallest earliest arrival (Sec. III.C).
@@ -471,8 +490,9 @@ pub fn plan_clusters(
             pending.extend(candidates);
             continue;
         };
+        let mut headway_s = params.headway_s;
         if params.realistic {
-            slots =
+            (slots, headway_s) =
                 resequence_at_string_speed(now_s, &candidates, seq_cars, slots, &obstacles, params);
         }
         // The cut (Eq. 17-18): arrivals after the green's end wait for the next one.
@@ -506,6 +526,7 @@ pub fn plan_clusters(
             window: *w,
             slots: kept,
             leader,
+            headway_s,
         });
         pending.sort_by(|a, b| a.0.d0_m.total_cmp(&b.0.d0_m));
     }
@@ -580,6 +601,26 @@ mod tests {
         let total: f64 = clusters[0].slots.iter().map(|s| s.t_arr_s).sum();
         assert!(total >= 454.0 - 1e-6, "{total}");
         assert_plan_satisfies_constraints(&clusters[0], &paper_cars(), &smooth);
+        // Strings: the first car of each lane, and the tail cars whose own earliest
+        // arrival keeps them more than 10 % beyond the 1 s headway (15 on lane a, 14
+        // on lane b) lead strings; everyone else is a follower at exactly 1 s.
+        let c = &clusters[0];
+        assert_eq!(c.headway_s, 1.0);
+        let mut leaders: Vec<u32> = c
+            .slots
+            .iter()
+            .filter(|s| c.starts_string(s))
+            .map(|s| s.id)
+            .collect();
+        leaders.sort();
+        assert_eq!(leaders, vec![1, 4, 14, 15]);
+        for s in c.slots.iter().filter(|s| !c.starts_string(s)) {
+            let p = c.predecessor(s.id).unwrap();
+            assert!(
+                (s.t_arr_s - p.t_arr_s - 1.0).abs() < 1e-9,
+                "{s:?} after {p:?}"
+            );
+        }
     }
 
     /// Eq. 11-15 on a cluster: one slot per car (11), positions unique (12), headways
@@ -736,6 +777,7 @@ mod tests {
                 },
                 slots: got,
                 leader: 0,
+                headway_s: p.headway_s,
             };
             let obs: Vec<CarObs> = cars
                 .iter()

@@ -176,7 +176,10 @@ pub struct Command {
 pub enum Role {
     /// Runs the eco-approach profile for the whole cluster.
     ClusterLeader = 0,
-    /// First in its lane: follows the cluster leader with a time offset.
+    /// Leads a string: the first car of its lane, following the cluster leader with a
+    /// time offset; or a car that cannot close up to the string ahead in its lane
+    /// (its own earliest arrival binds), following the car ahead at the larger
+    /// planned headway.
     StringLeader = 1,
     /// Follows its predecessor in the lane.
     Follower = 2,
@@ -214,8 +217,8 @@ pub struct PlanEntry {
     pub cluster: u32,
     /// The cluster leader.
     pub leader_id: u32,
-    /// Whom this car follows: the car ahead in its lane, or for a string leader the
-    /// cluster leader; `NO_CAR` for the cluster leader.
+    /// Whom this car follows: the car ahead in its lane, or for the first car of a
+    /// lane the cluster leader; `NO_CAR` for the cluster leader.
     pub predecessor_id: u32,
     /// Cars in the cluster.
     pub cluster_size: u32,

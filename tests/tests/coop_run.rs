@@ -53,10 +53,11 @@ fn assert_safe(m: &Value, what: &str) {
     );
 }
 
-/// Cars cross in the planned lanes and order, within 0.5 s of their planned times;
-/// with `headway_tol_s`, inside each string the headway at the stop line is the
-/// planned one within that tolerance.
-fn assert_crossed_as_planned(m: &Value, what: &str, headway_tol_s: Option<f64>) {
+/// Cars cross in the planned lanes and order, within 0.5 s of their planned times.
+/// With `desired_headway_s`: inside each string (a string leader and the followers
+/// behind it) every follower crosses at its planned headway within 0.1 s, and that
+/// headway is the desired one within 10 %.
+fn assert_crossed_as_planned(m: &Value, what: &str, desired_headway_s: Option<f64>) {
     let vehicles = m["vehicles"].as_array().unwrap();
     let mut strings: BTreeMap<(u64, u64, String), Vec<&Value>> = BTreeMap::new();
     for v in vehicles {
@@ -88,15 +89,23 @@ fn assert_crossed_as_planned(m: &Value, what: &str, headway_tol_s: Option<f64>) 
         let mut sorted = seqs.clone();
         sorted.sort();
         assert_eq!(seqs, sorted, "{what}: string {key:?} crossed out of order");
-        let Some(tol) = headway_tol_s else { continue };
+        let Some(desired) = desired_headway_s else {
+            continue;
+        };
         for w in cars.windows(2) {
+            if w[1]["plan"]["role"] != "follower" {
+                continue;
+            }
             let measured = num(&w[1]["cross_time_s"]) - num(&w[0]["cross_time_s"]);
             let planned = num(&w[1]["plan"]["arrival_s"]) - num(&w[0]["plan"]["arrival_s"]);
+            let (a, b) = (&w[0]["id"], &w[1]["id"]);
             assert!(
-                (measured - planned).abs() <= tol,
-                "{what}: cars {} -> {}: headway {measured:.3} s, planned {planned:.3} s",
-                w[0]["id"],
-                w[1]["id"]
+                (measured - planned).abs() <= 0.1,
+                "{what}: cars {a} -> {b}: headway {measured:.3} s, planned {planned:.3} s"
+            );
+            assert!(
+                (measured - desired).abs() <= 0.1 * desired,
+                "{what}: string {key:?}: cars {a} -> {b}: headway {measured:.3} s, desired {desired} s"
             );
         }
     }
@@ -130,8 +139,21 @@ fn compare_on_the_paper_fleet_reproduces_the_paper() {
     assert!(num(&cmp["co2_change_pct"]) < 0.0);
     assert_safe(ego, "ego");
     assert_safe(coop, "coop");
-    // Paper: the headway inside each string within 10 % of the desired 1 s of the plan.
-    assert_crossed_as_planned(coop, "paper coop", Some(0.1));
+    // Paper: the headway inside each string within 10 % of the desired 1 s.
+    assert_crossed_as_planned(coop, "paper coop", Some(1.0));
+    // Every string has followers at that headway; the cars that cannot close up to it
+    // (their earliest arrival binds) lead strings of their own.
+    let role_of = |id: u64| {
+        coop["vehicles"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|v| v["id"] == id)
+            .unwrap()["plan"]["role"]
+            .clone()
+    };
+    assert_eq!(role_of(13), "follower");
+    assert_eq!(role_of(15), "string_leader");
 
     // The report prints the tables with signed changes.
     assert!(

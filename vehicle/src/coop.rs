@@ -6,7 +6,10 @@
 //!   the whole cluster, holds its approach speed past the line until the cluster's
 //!   last planned arrival, then returns to its cruise speed;
 //! - as **string leader** follows the cluster leader by Eq. 22 with the time offset
-//!   of their planned arrivals (side by side when both are first in their lanes);
+//!   of their planned arrivals (side by side when both are first in their lanes); a
+//!   string leader behind others in its lane (a car that cannot close up to the
+//!   string ahead, rsu `Cluster::starts_string`) follows the car ahead at its planned
+//!   headway, like a follower;
 //! - as **follower** follows its predecessor in the lane by Eq. 22 (Fig. 4).
 //!
 //! tau(t) is the age of the reference car's latest BSM plus the actuator delay. The
@@ -182,7 +185,10 @@ impl CoopController {
         let tau = age + p.actuator_delay_s;
         let v_j = j.speed_mps;
         let t_h = plan.planned_arrival_s - plan.predecessor_arrival_s;
-        let (lengths, t_h) = if plan.role == Role::Follower as u8 {
+        // The reference is the car ahead in our lane, except for the first car of a
+        // lane, whose reference is the cluster leader on another lane.
+        let behind_in_lane = plan.role == Role::Follower as u8 || plan.seq > 1;
+        let (lengths, t_h) = if behind_in_lane {
             // l_if + l_jr: our antenna to our front, their antenna to their rear.
             let l_jr = (j.length_m - p.antenna_to_front_m).max(0.0);
             (p.antenna_to_front_m + l_jr, t_h.max(p.headway_coop_s))
@@ -193,7 +199,7 @@ impl CoopController {
         };
         let t_g = t_h - lengths / v_j.max(1.0) - tau - age;
         let d_g = v_j * (t_g + tau) * p.braking_factor;
-        let d_g = if plan.role == Role::Follower as u8 {
+        let d_g = if behind_in_lane {
             d_g.max(p.d_safe_m)
         } else {
             d_g
