@@ -104,73 +104,115 @@ impl Comparison {
             fmt_change(self.throughput_change_pct)
         );
         s.push('\n');
-        let _ = writeln!(
-            s,
-            "per car per trip (HBEFA4 {})      Ego-EAD    Coop-EAD    change",
-            self.class_name()
-        );
-        let rows: [(&str, f64, f64, usize); 8] = [
-            ("fuel energy (kJ)", e.energy_kj, c.energy_kj, 1),
-            ("CO2 (g)", e.co2_g, c.co2_g, 2),
-            ("CO (g)", e.co_g, c.co_g, 4),
-            ("HC (g)", e.hc_g, c.hc_g, 4),
-            ("NOx (g)", e.nox_g, c.nox_g, 4),
-            ("PM (g)", e.pm_g, c.pm_g, 5),
-            ("fuel (g)", e.fuel_g, c.fuel_g, 2),
-            (
-                "wheel energy (kJ, Eq. 19-21)",
-                e.tractive_energy_kj,
-                c.tractive_energy_kj,
-                1,
-            ),
-        ];
-        for (name, a, b, prec) in rows {
-            let _ = writeln!(
-                s,
-                "  {name:<32} {a:>10.prec$}  {b:>10.prec$}  {:>8}",
-                fmt_change(change_pct(a, b))
-            );
-        }
-        s.push('\n');
-        let _ = writeln!(s, "safety                             Ego-EAD    Coop-EAD");
-        let gap = |g: Option<f64>| g.map_or("-".into(), |g| format!("{g:.2}"));
-        let _ = writeln!(
-            s,
-            "  collisions                       {:>10}  {:>10}",
-            e.collisions, c.collisions
-        );
-        let _ = writeln!(
-            s,
-            "  red-light violations             {:>10}  {:>10}",
-            e.red_light_violations, c.red_light_violations
-        );
-        let _ = writeln!(
-            s,
-            "  min gap (m)                      {:>10}  {:>10}",
-            gap(e.min_gap_m),
-            gap(c.min_gap_m)
-        );
-        let _ = writeln!(
-            s,
-            "  max speed (m/s)                  {:>10.2}  {:>10.2}",
-            e.max_speed_mps, c.max_speed_mps
-        );
-        let _ = writeln!(
-            s,
-            "  max |accel| (m/s^2)              {:>10.2}  {:>10.2}",
-            e.max_abs_accel_mps2, c.max_abs_accel_mps2
-        );
-        let _ = writeln!(
-            s,
-            "  max |jerk| (m/s^3)               {:>10.2}  {:>10.2}",
-            e.max_abs_jerk_mps3, c.max_abs_jerk_mps3
-        );
+        s.push_str(&side_by_side(&self.ego, &self.coop, "Ego-EAD", "Coop-EAD"));
         s
     }
+}
 
-    fn class_name(&self) -> String {
-        self.ego.emission_class.clone()
+/// Two runs' metrics side by side with signed changes from `a` to `b`: energy and
+/// emissions per car per trip (Table V), safety, and the channel. `plant compare`
+/// prints it for Ego-EAD against Coop-EAD, `plant inspect diff` for any two files.
+pub fn side_by_side(a: &Metrics, b: &Metrics, name_a: &str, name_b: &str) -> String {
+    let (e, c) = (&a.totals, &b.totals);
+    let mut s = String::new();
+    let class = if a.emission_class == b.emission_class {
+        a.emission_class.clone()
+    } else {
+        format!("{} / {}", a.emission_class, b.emission_class)
+    };
+    let _ = writeln!(
+        s,
+        "{:<34} {name_a:>10}  {name_b:>10}    change",
+        format!("per car per trip (HBEFA4 {class})")
+    );
+    let rows: [(&str, f64, f64, usize); 8] = [
+        ("fuel energy (kJ)", e.energy_kj, c.energy_kj, 1),
+        ("CO2 (g)", e.co2_g, c.co2_g, 2),
+        ("CO (g)", e.co_g, c.co_g, 4),
+        ("HC (g)", e.hc_g, c.hc_g, 4),
+        ("NOx (g)", e.nox_g, c.nox_g, 4),
+        ("PM (g)", e.pm_g, c.pm_g, 5),
+        ("fuel (g)", e.fuel_g, c.fuel_g, 2),
+        (
+            "wheel energy (kJ, Eq. 19-21)",
+            e.tractive_energy_kj,
+            c.tractive_energy_kj,
+            1,
+        ),
+    ];
+    for (name, x, y, prec) in rows {
+        let _ = writeln!(
+            s,
+            "  {name:<32} {x:>10.prec$}  {y:>10.prec$}  {:>8}",
+            fmt_change(change_pct(x, y))
+        );
     }
+    s.push('\n');
+    let _ = writeln!(s, "{:<34} {name_a:>10}  {name_b:>10}", "safety");
+    let gap = |g: Option<f64>| g.map_or("-".into(), |g| format!("{g:.2}"));
+    let int_rows: [(&str, u32, u32); 3] = [
+        (
+            "cars through the first green",
+            e.crossed_first_green,
+            c.crossed_first_green,
+        ),
+        ("collisions", e.collisions, c.collisions),
+        (
+            "red-light violations",
+            e.red_light_violations,
+            c.red_light_violations,
+        ),
+    ];
+    for (name, x, y) in int_rows {
+        let _ = writeln!(s, "  {name:<32} {x:>10}  {y:>10}");
+    }
+    let _ = writeln!(
+        s,
+        "  {:<32} {:>10}  {:>10}",
+        "min gap (m)",
+        gap(e.min_gap_m),
+        gap(c.min_gap_m)
+    );
+    let f_rows: [(&str, f64, f64); 3] = [
+        ("max speed (m/s)", e.max_speed_mps, c.max_speed_mps),
+        (
+            "max |accel| (m/s^2)",
+            e.max_abs_accel_mps2,
+            c.max_abs_accel_mps2,
+        ),
+        (
+            "max |jerk| (m/s^3)",
+            e.max_abs_jerk_mps3,
+            c.max_abs_jerk_mps3,
+        ),
+    ];
+    for (name, x, y) in f_rows {
+        let _ = writeln!(s, "  {name:<32} {x:>10.2}  {y:>10.2}");
+    }
+    s.push('\n');
+    let (ca, cb) = (&a.channel, &b.channel);
+    let _ = writeln!(s, "{:<34} {name_a:>10}  {name_b:>10}    change", "channel");
+    let _ = writeln!(
+        s,
+        "  {:<32} {:>10}  {:>10}  {:>8}",
+        "messages sent",
+        ca.sent,
+        cb.sent,
+        fmt_change(change_pct(ca.sent as f64, cb.sent as f64))
+    );
+    let _ = writeln!(
+        s,
+        "  {:<32} {:>9.1}%  {:>9.1}%",
+        "delivered",
+        100.0 * ca.delivery_ratio,
+        100.0 * cb.delivery_ratio
+    );
+    let _ = writeln!(
+        s,
+        "  {:<32} {:>10.1}  {:>10.1}",
+        "latency mean (ms)", ca.latency_ms.mean, cb.latency_ms.mean
+    );
+    s
 }
 
 #[cfg(test)]

@@ -15,7 +15,6 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, anyhow, bail};
 use serde_json::{Value, json};
 use shared::emissions::EmissionClass;
-use shared::fleet::Fleet;
 use shared::msg::Mode;
 
 use crate::metrics;
@@ -34,17 +33,7 @@ pub fn csv_name(id: u32) -> String {
 /// The controller mode's name in lower case (`shared::msg::Mode`, e.g. `eco_approach`);
 /// `unknown_<n>` for a value no `Mode` has.
 pub fn mode_name(mode: u8) -> String {
-    let name = match Mode::from_u8(mode) {
-        Some(Mode::Waiting) => "waiting",
-        Some(Mode::EcoApproach) => "eco_approach",
-        Some(Mode::GapControl) => "gap_control",
-        Some(Mode::Departing) => "departing",
-        Some(Mode::Finished) => "finished",
-        Some(Mode::LaneChange) => "lane_change",
-        Some(Mode::Consensus) => "consensus",
-        None => return format!("unknown_{mode}"),
-    };
-    name.to_string()
+    Mode::from_u8(mode).map_or_else(|| format!("unknown_{mode}"), |m| m.name().to_string())
 }
 
 /// Sim time with at most 9 decimals (the recording's nanosecond log time), trailing
@@ -108,9 +97,7 @@ pub fn format_row(sample: &Sample, lane_name: &str, stop_line_m: f64, mode: Opti
 /// Existing files of those names are overwritten; nothing else in `dir` is touched.
 /// Returns the paths written: the CSVs in fleet order, then the JSON.
 pub fn export_csv(recording: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
-    let bytes = std::fs::read(recording)
-        .with_context(|| format!("reading the recording {}", recording.display()))?;
-    export_bytes(&bytes, dir)
+    export_streaming(recording, dir)
         .with_context(|| format!("exporting the recording {}", recording.display()))
 }
 
@@ -169,16 +156,14 @@ fn int(v: &Value, key: &str, topic: &str) -> Result<u64> {
         .ok_or_else(|| anyhow!("a message on {topic} has no integer `{key}`: {v}"))
 }
 
-/// [`export_csv`] on a recording already in memory.
-pub fn export_bytes(bytes: &[u8], dir: &Path) -> Result<Vec<PathBuf>> {
-    let meta = metrics::run_metadata(bytes)?;
-    let fleet_toml = meta
-        .get("fleet_toml")
-        .ok_or_else(|| anyhow!("the recording's run metadata lacks `fleet_toml`"))?;
-    let fleet =
-        Fleet::from_toml_str(fleet_toml, "<recording metadata>").map_err(|e| anyhow!("{e}"))?;
-    // The same numbers `plant inspect metrics` prints (it is `from_bytes` of the file).
-    let m = metrics::from_bytes(bytes)?;
+/// [`export_csv`]: the metrics pass, then one streaming pass for the trajectories.
+fn export_streaming(recording: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
+    // The same numbers `plant inspect metrics` prints.
+    let m = metrics::from_file(recording)?;
+    if let Some(w) = &m.recording_warning {
+        eprintln!("{w}");
+    }
+    let fleet = crate::reader::run_fleet(recording)?;
 
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let lanes = &fleet.road.lanes;
@@ -202,24 +187,26 @@ pub fn export_bytes(bytes: &[u8], dir: &Path) -> Result<Vec<PathBuf>> {
         });
     }
 
-    for msg in mcap::MessageStream::new(bytes)? {
-        let msg = msg?;
+    crate::reader::for_each(recording, |item| {
+        let crate::reader::Item::Message(msg) = item else {
+            return Ok(true);
+        };
         let topic = msg.channel.topic.as_str();
         let Some((id, kind)) = topic
             .strip_prefix("/vehicle/")
             .and_then(|r| r.split_once('/'))
         else {
-            continue;
+            return Ok(true);
         };
         if kind != "sensed" && kind != "cmd" {
-            continue;
+            return Ok(true);
         }
         let Some(&i) = id.parse::<u32>().ok().and_then(|id| index.get(&id)) else {
-            continue;
+            return Ok(true);
         };
         let car = &mut cars[i];
         if car.done {
-            continue;
+            return Ok(true);
         }
         let v: Value = serde_json::from_slice(&msg.data)
             .with_context(|| format!("decoding a message on {topic}"))?;
@@ -233,7 +220,7 @@ pub fn export_bytes(bytes: &[u8], dir: &Path) -> Result<Vec<PathBuf>> {
                 }
                 _ => car.cmd = Some((k, mode)),
             }
-            continue;
+            return Ok(true);
         }
         if car.last_k.is_some_and(|last| k <= last) {
             bail!(
@@ -245,7 +232,7 @@ pub fn export_bytes(bytes: &[u8], dir: &Path) -> Result<Vec<PathBuf>> {
         car.flush_pending(lanes, stop_line_m)?;
         if int(&v, "finished", topic)? == 1 {
             car.done = true;
-            continue;
+            return Ok(true);
         }
         let sample = Sample {
             k,
@@ -259,7 +246,8 @@ pub fn export_bytes(bytes: &[u8], dir: &Path) -> Result<Vec<PathBuf>> {
             Some((ck, mode)) if ck == k => car.write(&sample, lanes, stop_line_m, Some(mode))?,
             _ => car.pending = Some(sample),
         }
-    }
+        Ok(true)
+    })?;
 
     let mut written = Vec::with_capacity(cars.len() + 1);
     for mut car in cars {
@@ -305,6 +293,7 @@ pub fn export_bytes(bytes: &[u8], dir: &Path) -> Result<Vec<PathBuf>> {
 mod tests {
     use super::*;
     use crate::record::{RUN_METADATA, topic};
+    use shared::fleet::Fleet;
     use shared::msg::{Command, Sensed};
     use std::io::Cursor;
 
@@ -315,6 +304,7 @@ mod tests {
         assert_eq!(mode_name(Mode::GapControl as u8), "gap_control");
         assert_eq!(mode_name(Mode::LaneChange as u8), "lane_change");
         assert_eq!(mode_name(Mode::Consensus as u8), "consensus");
+        assert_eq!(mode_name(Mode::StopAtLine as u8), "stop_at_line");
         assert_eq!(mode_name(200), "unknown_200");
     }
 

@@ -4,21 +4,19 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Result, anyhow};
 use serde_json::Value;
 use shared::fleet::Fleet;
 
-use crate::metrics::run_metadata;
 use crate::plot::{self, Diagram, SignalBand, Trajectory};
+use crate::reader::run_metadata;
 
 /// One point per this many sim seconds is plenty for a figure (and keeps SVGs small).
 const SAMPLE_S: f64 = 0.1;
 
 /// Draw the diagram of `recording` to `<stem>.png` and `<stem>.svg`.
 pub fn time_distance(recording: &Path, stem: &Path, title: &str) -> Result<(PathBuf, PathBuf)> {
-    let bytes =
-        std::fs::read(recording).with_context(|| format!("reading {}", recording.display()))?;
-    let meta = run_metadata(&bytes)?;
+    let meta = run_metadata(recording)?;
     let fleet = Fleet::from_toml_str(
         meta.get("fleet_toml")
             .ok_or_else(|| anyhow!("the recording has no fleet metadata"))?,
@@ -41,20 +39,22 @@ pub fn time_distance(recording: &Path, stem: &Path, title: &str) -> Result<(Path
         })
         .collect();
     let mut end_s: f64 = 0.0;
-    for msg in mcap::MessageStream::new(&bytes)? {
-        let msg = msg?;
+    let ending = crate::reader::for_each(recording, |item| {
+        let crate::reader::Item::Message(msg) = item else {
+            return Ok(true);
+        };
         let topic = msg.channel.topic.as_str();
         if !topic.ends_with("/sensed") {
-            continue;
+            return Ok(true);
         }
         let v: Value = serde_json::from_slice(&msg.data)?;
         let k = v["k"].as_u64().unwrap_or(0);
         if v["finished"].as_u64() == Some(1) || !k.is_multiple_of(every) {
-            continue;
+            return Ok(true);
         }
         let id = v["id"].as_u64().unwrap_or(0) as u32;
         let Some(t) = trajectories.iter_mut().find(|t| t.id == id) else {
-            continue;
+            return Ok(true);
         };
         let time_s = v["t_s"].as_f64().unwrap_or(0.0);
         let x = v["x_front_m"].as_f64().unwrap_or(f64::NAN);
@@ -62,6 +62,10 @@ pub fn time_distance(recording: &Path, stem: &Path, title: &str) -> Result<(Path
         t.lane = v["lane"].as_u64().unwrap_or(t.lane as u64) as usize;
         t.points.push((time_s, fleet.road.stop_line_m - x));
         end_s = end_s.max(time_s);
+        Ok(true)
+    })?;
+    if let Some(w) = ending.warning(recording) {
+        eprintln!("{w}");
     }
     let signal: Vec<SignalBand> = fleet
         .signal

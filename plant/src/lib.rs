@@ -2,13 +2,16 @@
 //! recorder, and the user's offline tools. `main.rs` is only the command line.
 
 pub mod compare;
+pub mod dump;
 pub mod export;
 pub mod figures;
 pub mod fleetgen;
 pub mod metrics;
 pub mod physics;
 pub mod plot;
+pub mod reader;
 pub mod record;
 pub mod run;
+pub mod summary;
 pub mod sweep;
 pub mod sweep_plot;

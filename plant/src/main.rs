@@ -156,6 +156,40 @@ enum FleetCmd {
 
 #[derive(Subcommand, Debug)]
 enum Inspect {
+    /// What a recording is and holds: run identity, sim time, per-topic counts, rates
+    /// and time ranges, channel totals, events. From the MCAP summary section when the
+    /// file is complete.
+    Summary {
+        file: PathBuf,
+        /// One JSON object instead of the text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The messages as JSON lines in log-time order (streaming, bounded memory).
+    Dump {
+        file: PathBuf,
+        /// Only topics matching this glob (`*`, `?`); repeatable.
+        #[arg(long = "topic")]
+        topics: Vec<String>,
+        /// Only messages about this car (its topics; plan entries, events and channel
+        /// decisions naming it).
+        #[arg(long)]
+        car: Option<u32>,
+        /// From this sim time (s).
+        #[arg(long)]
+        from: Option<f64>,
+        /// Up to this sim time (s).
+        #[arg(long)]
+        to: Option<f64>,
+    },
+    /// Two recordings' metrics side by side, with signed changes from A to B.
+    Diff {
+        a: PathBuf,
+        b: PathBuf,
+        /// Both metrics and the changes as one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// Metrics computed from the recording alone.
     Metrics {
         file: PathBuf,
@@ -236,6 +270,23 @@ fn main() -> ExitCode {
         }),
         Cmd::Inspect { what } => match what {
             Inspect::Metrics { file, json } => inspect_metrics(&file, json),
+            Inspect::Summary { file, json } => inspect_summary(&file, json),
+            Inspect::Dump {
+                file,
+                topics,
+                car,
+                from,
+                to,
+            } => inspect_dump(
+                &file,
+                plant::dump::Filter {
+                    topics,
+                    car,
+                    from_s: from,
+                    to_s: to,
+                },
+            ),
+            Inspect::Diff { a, b, json } => inspect_diff(&a, &b, json),
             Inspect::Plot { file, out } => inspect_plot(&file, out),
             Inspect::Export { file, csv } => inspect_export(&file, &csv),
         },
@@ -607,11 +658,128 @@ fn fleet_gen(opts: plant::fleetgen::GenOptions, out: Option<PathBuf>) -> ExitCod
     }
 }
 
+/// Exit code for an error reading a recording: 2 when the file is missing or not an
+/// MCAP recording (the user's input), 1 otherwise.
+fn read_failure(e: anyhow::Error) -> ExitCode {
+    if e.chain()
+        .any(|c| c.downcast_ref::<plant::reader::ReadError>().is_some())
+    {
+        bad_input(format!("{e:#}"))
+    } else {
+        failure(e)
+    }
+}
+
+fn inspect_summary(file: &Path, json: bool) -> ExitCode {
+    if !file.is_file() {
+        return bad_input(format!("{}: no such recording", file.display()));
+    }
+    match plant::summary::summarize(file) {
+        Ok(s) if json => match serde_json::to_string_pretty(&s) {
+            Ok(t) => {
+                println!("{t}");
+                if let Some(w) = &s.warning {
+                    eprintln!("{w}");
+                }
+                ExitCode::SUCCESS
+            }
+            Err(e) => failure(e.into()),
+        },
+        Ok(s) => {
+            print!("{}", plant::summary::render(&s));
+            ExitCode::SUCCESS
+        }
+        Err(e) => read_failure(e),
+    }
+}
+
+fn inspect_dump(file: &Path, filter: plant::dump::Filter) -> ExitCode {
+    if !file.is_file() {
+        return bad_input(format!("{}: no such recording", file.display()));
+    }
+    if let (Some(a), Some(b)) = (filter.from_s, filter.to_s)
+        && a > b
+    {
+        return bad_input(format!("--from {a} is after --to {b}"));
+    }
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::with_capacity(1 << 16, stdout.lock());
+    match plant::dump::dump(file, &filter, &mut out) {
+        Ok(stats) => {
+            if let Some(w) = stats.ending.warning(file) {
+                eprintln!("{w}");
+            }
+            if stats.late > 0 {
+                eprintln!(
+                    "warning: {} messages were more than {} ms out of log-time order",
+                    stats.late,
+                    plant::dump::REORDER_NS / 1_000_000
+                );
+            }
+            ExitCode::SUCCESS
+        }
+        // A closed pipe (`| head`) is not an error of ours.
+        Err(e)
+            if e.chain().any(|c| {
+                c.downcast_ref::<std::io::Error>()
+                    .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+            }) =>
+        {
+            ExitCode::SUCCESS
+        }
+        Err(e) => read_failure(e),
+    }
+}
+
+fn inspect_diff(a: &Path, b: &Path, json: bool) -> ExitCode {
+    for f in [a, b] {
+        if !f.is_file() {
+            return bad_input(format!("{}: no such recording", f.display()));
+        }
+    }
+    let (ma, mb) = match (plant::metrics::from_file(a), plant::metrics::from_file(b)) {
+        (Ok(x), Ok(y)) => (x, y),
+        (Err(e), _) | (_, Err(e)) => return read_failure(e),
+    };
+    for w in [&ma.recording_warning, &mb.recording_warning]
+        .into_iter()
+        .flatten()
+    {
+        eprintln!("{w}");
+    }
+    if json {
+        let change = |x: f64, y: f64| plant::compare::change_pct(x, y);
+        let body = serde_json::json!({
+            "a": ma,
+            "b": mb,
+            "energy_change_pct": change(ma.totals.energy_kj, mb.totals.energy_kj),
+            "co2_change_pct": change(ma.totals.co2_g, mb.totals.co2_g),
+            "throughput_change_pct": change(
+                ma.totals.crossed_first_green as f64,
+                mb.totals.crossed_first_green as f64
+            ),
+        });
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&body).unwrap_or_default()
+        );
+    } else {
+        println!("A: {} ({}, seed {})", a.display(), ma.policy, ma.seed);
+        println!("B: {} ({}, seed {})\n", b.display(), mb.policy, mb.seed);
+        print!("{}", plant::compare::side_by_side(&ma, &mb, "A", "B"));
+    }
+    ExitCode::SUCCESS
+}
+
 fn inspect_metrics(file: &Path, json: bool) -> ExitCode {
     if !file.is_file() {
         return bad_input(format!("{}: no such recording", file.display()));
     }
-    match plant::metrics::from_file(file) {
+    let m = plant::metrics::from_file(file);
+    if let Ok(Some(w)) = m.as_ref().map(|m| m.recording_warning.as_ref()) {
+        eprintln!("{w}");
+    }
+    match m {
         Ok(m) if json => match serde_json::to_string_pretty(&m) {
             Ok(s) => {
                 println!("{s}");
@@ -623,7 +791,8 @@ fn inspect_metrics(file: &Path, json: bool) -> ExitCode {
             print!("{}", plant::metrics::table(&m));
             ExitCode::SUCCESS
         }
-        Err(e) => bad_input(format!("{}: {e:#}", file.display())),
+        // Not a recording of ours (no MCAP, no run metadata): the user's input.
+        Err(e) => bad_input(format!("{e:#}")),
     }
 }
 

@@ -13,6 +13,7 @@ use shared::dynamics;
 use shared::emissions::{EmissionClass, Emissions};
 use shared::fleet::Fleet;
 
+use crate::reader::Item;
 use crate::record::{RUN_METADATA, topic};
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -115,6 +116,9 @@ pub struct Metrics {
     pub vehicles: Vec<VehicleMetrics>,
     pub totals: Totals,
     pub channel: ChannelMetrics,
+    /// Set when the recording was cut short or damaged: what was lost.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recording_warning: Option<String>,
 }
 
 #[derive(Default)]
@@ -141,67 +145,141 @@ fn f(v: &Value, key: &str) -> Option<f64> {
     v.get(key).and_then(Value::as_f64)
 }
 
+/// Metrics of the recording at `path`, in one streaming pass. A recording cut short
+/// gives the metrics of what it holds, and says so in `recording_warning`.
 pub fn from_file(path: &Path) -> Result<Metrics> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    from_bytes(&bytes).with_context(|| format!("reading the recording {}", path.display()))
+    let mut pass: Option<Pass> = None;
+    let ending = crate::reader::for_each(path, |item| {
+        match item {
+            Item::Metadata(m) if m.name == RUN_METADATA && pass.is_none() => {
+                pass = Some(Pass::new(&m.metadata)?);
+            }
+            Item::Message(msg) => {
+                let Some(p) = pass.as_mut() else {
+                    return Err(anyhow!("a message comes before the run metadata"));
+                };
+                p.message(msg)?;
+            }
+            Item::Metadata(_) => {}
+        }
+        Ok(true)
+    })?;
+    let Some(pass) = pass else {
+        return Err(anyhow!(
+            "{}: the recording has no `{RUN_METADATA}` metadata{}",
+            path.display(),
+            if ending.is_complete() {
+                ""
+            } else {
+                " (it is cut short before it)"
+            }
+        ));
+    };
+    let mut m = pass.finish();
+    m.recording_warning = ending.warning(path);
+    Ok(m)
 }
 
-pub fn from_bytes(bytes: &[u8]) -> Result<Metrics> {
-    let meta = run_metadata(bytes)?;
-    let get = |k: &str| {
-        meta.get(k)
-            .cloned()
-            .ok_or_else(|| anyhow!("the recording's run metadata lacks `{k}`"))
-    };
-    let fleet = Fleet::from_toml_str(&get("fleet_toml")?, "<recording metadata>")
-        .map_err(|e| anyhow!("{e}"))?;
-    let step_s: f64 = get("step_s")?.parse().context("step_s metadata")?;
-    let seed: u64 = get("seed")?.parse().context("seed metadata")?;
-    let policy = get("policy")?;
+/// The state of one pass over a recording.
+struct Pass {
+    fleet: Fleet,
+    step_s: f64,
+    seed: u64,
+    policy: String,
+    index: BTreeMap<u32, usize>,
+    acc: Vec<Acc>,
+    classes: Vec<EmissionClass>,
+    collisions: u32,
+    red: u32,
+    sent: u64,
+    receptions: u64,
+    /// Delivered receptions by latency in plant ticks (latencies are quantised to
+    /// the step, so this is exact and its size bounded by the largest latency).
+    latency_ticks: BTreeMap<u64, u64>,
+    dropped: BTreeMap<String, u64>,
+    last_ns: u64,
+}
 
-    let index: BTreeMap<u32, usize> = fleet
-        .cars
-        .iter()
-        .enumerate()
-        .map(|(i, c)| (c.id, i))
-        .collect();
-    let mut acc: Vec<Acc> = fleet.cars.iter().map(|_| Acc::default()).collect();
-    let classes = fleet
-        .cars
-        .iter()
-        .map(|c| EmissionClass::by_name(&c.params.emission_class))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| anyhow!("{e}"))?;
-    let mut collisions = 0u32;
-    let mut red = 0u32;
-    let mut sent = 0u64;
-    let mut receptions = 0u64;
-    let mut latencies: Vec<f64> = Vec::new();
-    let mut dropped: BTreeMap<String, u64> = BTreeMap::new();
-    let mut last_ns = 0u64;
+impl Pass {
+    fn new(meta: &BTreeMap<String, String>) -> Result<Self> {
+        let get = |k: &str| {
+            meta.get(k)
+                .cloned()
+                .ok_or_else(|| anyhow!("the recording's run metadata lacks `{k}`"))
+        };
+        let fleet = Fleet::from_toml_str(&get("fleet_toml")?, "<recording metadata>")
+            .map_err(|e| anyhow!("{e}"))?;
+        let step_s: f64 = get("step_s")?.parse().context("step_s metadata")?;
+        let seed: u64 = get("seed")?.parse().context("seed metadata")?;
+        let policy = get("policy")?;
+        let index: BTreeMap<u32, usize> = fleet
+            .cars
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (c.id, i))
+            .collect();
+        let acc: Vec<Acc> = fleet.cars.iter().map(|_| Acc::default()).collect();
+        let classes = fleet
+            .cars
+            .iter()
+            .map(|c| EmissionClass::by_name(&c.params.emission_class))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| anyhow!("{e}"))?;
+        Ok(Self {
+            fleet,
+            step_s,
+            seed,
+            policy,
+            index,
+            acc,
+            classes,
+            collisions: 0,
+            red: 0,
+            sent: 0,
+            receptions: 0,
+            latency_ticks: BTreeMap::new(),
+            dropped: BTreeMap::new(),
+            last_ns: 0,
+        })
+    }
 
-    for msg in mcap::MessageStream::new(bytes)? {
-        let msg = msg?;
-        last_ns = last_ns.max(msg.log_time);
+    fn message(&mut self, msg: &mcap::Message<'_>) -> Result<()> {
+        let Self {
+            fleet,
+            step_s,
+            index,
+            acc,
+            classes,
+            collisions,
+            red,
+            sent,
+            receptions,
+            latency_ticks,
+            dropped,
+            last_ns,
+            ..
+        } = self;
+        let step_s = *step_s;
+        *last_ns = (*last_ns).max(msg.log_time);
         let topic = msg.channel.topic.as_str();
         let v: Value = serde_json::from_slice(&msg.data)
             .with_context(|| format!("decoding a message on {topic}"))?;
         if let Some(rest) = topic.strip_prefix("/vehicle/") {
             let Some((id, kind)) = rest.split_once('/') else {
-                continue;
+                return Ok(());
             };
             let Some(&i) = id.parse::<u32>().ok().and_then(|id| index.get(&id)) else {
-                continue;
+                return Ok(());
             };
             match kind {
                 "sensed" => sensed(&mut acc[i], &v, &fleet.cars[i].params, &classes[i], step_s),
-                "bsm" => sent += 1,
+                "bsm" => *sent += 1,
                 _ => {}
             }
-            continue;
+            return Ok(());
         }
         match topic {
-            topic::SPAT | topic::MAP => sent += 1,
+            topic::SPAT | topic::MAP => *sent += 1,
             topic::PLAN => {
                 let car = v["id"].as_u64().unwrap_or(0) as u32;
                 if let Some(&i) = index.get(&car)
@@ -224,10 +302,10 @@ pub fn from_bytes(bytes: &[u8]) -> Result<Metrics> {
                 }
             }
             topic::DECISIONS => {
-                receptions += 1;
+                *receptions += 1;
                 if v["delivered"].as_u64() == Some(1) {
-                    let ticks = v["latency_ticks"].as_u64().unwrap_or(0) as f64;
-                    latencies.push(ticks * step_s * 1e3);
+                    let ticks = v["latency_ticks"].as_u64().unwrap_or(0);
+                    *latency_ticks.entry(ticks).or_insert(0) += 1;
                 } else {
                     let code = v["reason"].as_u64().unwrap_or(0) as u8;
                     let name = shared::radio::reason_of(code)
@@ -238,8 +316,8 @@ pub fn from_bytes(bytes: &[u8]) -> Result<Metrics> {
             topic::EVENTS => {
                 let car = v["car"].as_u64().unwrap_or(0) as u32;
                 match v["kind"].as_str() {
-                    Some("collision") => collisions += 1,
-                    Some("red_light_violation") => red += 1,
+                    Some("collision") => *collisions += 1,
+                    Some("red_light_violation") => *red += 1,
                     Some("trip_finished") => {
                         if let Some(&i) = index.get(&car) {
                             acc[i].trip_finished = true;
@@ -258,90 +336,114 @@ pub fn from_bytes(bytes: &[u8]) -> Result<Metrics> {
             }
             _ => {}
         }
+        Ok(())
     }
 
-    let vehicles: Vec<VehicleMetrics> = fleet
-        .cars
-        .iter()
-        .zip(&acc)
-        .enumerate()
-        .map(|(i, (c, a))| VehicleMetrics {
-            id: c.id,
-            lane: fleet.road.lanes[c.lane].clone(),
-            cross_lane: a.cross_lane.and_then(|l| fleet.road.lanes.get(l).cloned()),
-            green_index: a.cross.and_then(|x| x.1),
-            cross_time_s: a.cross.map(|x| x.0),
-            crossed_in_yellow: a.cross.is_some_and(|x| x.2),
-            stops: a.stops,
-            finished: a.trip_finished,
-            energy_kj: classes[i].fuel_energy_kj(&a.emissions),
-            tractive_energy_kj: a.energy_j / 1e3,
-            fuel_g: a.emissions.fuel_g,
-            co2_g: a.emissions.co2_g,
-            co_g: a.emissions.co_g,
-            hc_g: a.emissions.hc_g,
-            nox_g: a.emissions.nox_g,
-            pm_g: a.emissions.pm_g,
-            max_speed_mps: a.max_speed,
-            max_abs_accel_mps2: a.max_accel,
-            max_abs_jerk_mps3: a.max_jerk,
-            min_gap_m: a.min_gap,
-            plan: a.plan.clone(),
-        })
-        .collect();
-    let n = vehicles.len().max(1) as f64;
-    let fold_max = |g: fn(&VehicleMetrics) -> f64| vehicles.iter().map(g).fold(0.0, f64::max);
-    let mean = |g: fn(&VehicleMetrics) -> f64| vehicles.iter().map(g).sum::<f64>() / n;
-    let totals = Totals {
-        crossed_first_green: vehicles.iter().filter(|v| v.green_index == Some(0)).count() as u32,
-        crossed_in_yellow: vehicles.iter().filter(|v| v.crossed_in_yellow).count() as u32,
-        collisions,
-        red_light_violations: red,
-        min_gap_m: vehicles.iter().filter_map(|v| v.min_gap_m).reduce(f64::min),
-        energy_kj: mean(|v| v.energy_kj),
-        tractive_energy_kj: mean(|v| v.tractive_energy_kj),
-        fuel_g: mean(|v| v.fuel_g),
-        co2_g: mean(|v| v.co2_g),
-        co_g: mean(|v| v.co_g),
-        hc_g: mean(|v| v.hc_g),
-        nox_g: mean(|v| v.nox_g),
-        pm_g: mean(|v| v.pm_g),
-        max_speed_mps: fold_max(|v| v.max_speed_mps),
-        max_abs_accel_mps2: fold_max(|v| v.max_abs_accel_mps2),
-        max_abs_jerk_mps3: fold_max(|v| v.max_abs_jerk_mps3),
-        finished: vehicles.iter().filter(|v| v.finished).count() as u32,
-    };
-    latencies.sort_by(f64::total_cmp);
-    let delivered = latencies.len() as u64;
-    let channel = ChannelMetrics {
-        sent,
-        receptions,
-        delivered,
-        dropped,
-        delivery_ratio: if receptions == 0 {
-            0.0
-        } else {
-            delivered as f64 / receptions as f64
-        },
-        latency_ms: Latency {
-            mean: if latencies.is_empty() {
+    fn finish(self) -> Metrics {
+        let Self {
+            fleet,
+            step_s,
+            seed,
+            policy,
+            acc,
+            classes,
+            collisions,
+            red,
+            sent,
+            receptions,
+            latency_ticks,
+            dropped,
+            last_ns,
+            ..
+        } = self;
+        let vehicles: Vec<VehicleMetrics> = fleet
+            .cars
+            .iter()
+            .zip(&acc)
+            .enumerate()
+            .map(|(i, (c, a))| VehicleMetrics {
+                id: c.id,
+                lane: fleet.road.lanes[c.lane].clone(),
+                cross_lane: a.cross_lane.and_then(|l| fleet.road.lanes.get(l).cloned()),
+                green_index: a.cross.and_then(|x| x.1),
+                cross_time_s: a.cross.map(|x| x.0),
+                crossed_in_yellow: a.cross.is_some_and(|x| x.2),
+                stops: a.stops,
+                finished: a.trip_finished,
+                energy_kj: classes[i].fuel_energy_kj(&a.emissions),
+                tractive_energy_kj: a.energy_j / 1e3,
+                fuel_g: a.emissions.fuel_g,
+                co2_g: a.emissions.co2_g,
+                co_g: a.emissions.co_g,
+                hc_g: a.emissions.hc_g,
+                nox_g: a.emissions.nox_g,
+                pm_g: a.emissions.pm_g,
+                max_speed_mps: a.max_speed,
+                max_abs_accel_mps2: a.max_accel,
+                max_abs_jerk_mps3: a.max_jerk,
+                min_gap_m: a.min_gap,
+                plan: a.plan.clone(),
+            })
+            .collect();
+        let n = vehicles.len().max(1) as f64;
+        let fold_max = |g: fn(&VehicleMetrics) -> f64| vehicles.iter().map(g).fold(0.0, f64::max);
+        let mean = |g: fn(&VehicleMetrics) -> f64| vehicles.iter().map(g).sum::<f64>() / n;
+        let totals = Totals {
+            crossed_first_green: vehicles.iter().filter(|v| v.green_index == Some(0)).count()
+                as u32,
+            crossed_in_yellow: vehicles.iter().filter(|v| v.crossed_in_yellow).count() as u32,
+            collisions,
+            red_light_violations: red,
+            min_gap_m: vehicles.iter().filter_map(|v| v.min_gap_m).reduce(f64::min),
+            energy_kj: mean(|v| v.energy_kj),
+            tractive_energy_kj: mean(|v| v.tractive_energy_kj),
+            fuel_g: mean(|v| v.fuel_g),
+            co2_g: mean(|v| v.co2_g),
+            co_g: mean(|v| v.co_g),
+            hc_g: mean(|v| v.hc_g),
+            nox_g: mean(|v| v.nox_g),
+            pm_g: mean(|v| v.pm_g),
+            max_speed_mps: fold_max(|v| v.max_speed_mps),
+            max_abs_accel_mps2: fold_max(|v| v.max_abs_accel_mps2),
+            max_abs_jerk_mps3: fold_max(|v| v.max_abs_jerk_mps3),
+            finished: vehicles.iter().filter(|v| v.finished).count() as u32,
+        };
+        let delivered: u64 = latency_ticks.values().sum();
+        let latency_sum_ms: f64 = latency_ticks
+            .iter()
+            .map(|(t, n)| *t as f64 * step_s * 1e3 * *n as f64)
+            .sum();
+        let channel = ChannelMetrics {
+            sent,
+            receptions,
+            delivered,
+            dropped,
+            delivery_ratio: if receptions == 0 {
                 0.0
             } else {
-                latencies.iter().sum::<f64>() / latencies.len() as f64
+                delivered as f64 / receptions as f64
             },
-            p99: percentile(&latencies, 0.99),
-        },
-    };
-    Ok(Metrics {
-        policy,
-        seed,
-        step_s,
-        sim_duration_s: last_ns as f64 / 1e9,
-        emission_class: fleet.defaults.emission_class.clone(),
-        vehicles,
-        totals,
-        channel,
-    })
+            latency_ms: Latency {
+                mean: if delivered == 0 {
+                    0.0
+                } else {
+                    latency_sum_ms / delivered as f64
+                },
+                p99: percentile_ticks(&latency_ticks, 0.99) as f64 * step_s * 1e3,
+            },
+        };
+        Metrics {
+            policy,
+            seed,
+            step_s,
+            sim_duration_s: last_ns as f64 / 1e9,
+            emission_class: fleet.defaults.emission_class.clone(),
+            vehicles,
+            totals,
+            channel,
+            recording_warning: None,
+        }
+    }
 }
 
 fn sensed(
@@ -392,34 +494,21 @@ fn sensed(
 /// Below this speed a car counts as standing.
 const STANDSTILL_MPS: f64 = 0.1;
 
-fn percentile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return 0.0;
+/// The `q` quantile of a histogram (nearest rank, as `percentile`).
+fn percentile_ticks(hist: &BTreeMap<u64, u64>, q: f64) -> u64 {
+    let n: u64 = hist.values().sum();
+    if n == 0 {
+        return 0;
     }
-    let i = ((sorted.len() as f64 - 1.0) * q).round() as usize;
-    sorted[i.min(sorted.len() - 1)]
-}
-
-/// The run metadata record of a recording.
-pub fn run_metadata(bytes: &[u8]) -> Result<BTreeMap<String, String>> {
-    let summary = mcap::Summary::read(bytes)?
-        .ok_or_else(|| anyhow!("the recording has no summary section"))?;
-    for idx in summary.metadata_indexes.iter() {
-        if idx.name != RUN_METADATA {
-            continue;
-        }
-        // A record is opcode (1 byte), body length (8 bytes), body.
-        let start = idx.offset as usize;
-        let end = start + idx.length as usize;
-        let record = bytes
-            .get(start..end)
-            .filter(|r| r.len() >= 9)
-            .ok_or_else(|| anyhow!("the metadata index points outside the file"))?;
-        if let mcap::records::Record::Metadata(m) = mcap::parse_record(record[0], &record[9..])? {
-            return Ok(m.metadata);
+    let rank = ((n as f64 - 1.0) * q).round() as u64;
+    let mut seen = 0;
+    for (t, c) in hist {
+        seen += c;
+        if seen > rank {
+            return *t;
         }
     }
-    Err(anyhow!("the recording has no `{RUN_METADATA}` metadata"))
+    0
 }
 
 /// Human-readable result table, one row per car.

@@ -77,6 +77,29 @@ pub enum EventKind {
     },
     /// The car drove `exit_distance_m` past the stop line.
     TripFinished,
+    /// The car's controller changed mode or the reason for it (from its command);
+    /// `from` is null for the first command.
+    ModeChange {
+        from: Option<shared::msg::Mode>,
+        from_reason: Option<shared::msg::ModeReason>,
+        to: shared::msg::Mode,
+        reason: shared::msg::ModeReason,
+    },
+}
+
+impl EventKind {
+    /// The `kind` tag it is recorded with.
+    pub fn name(&self) -> &'static str {
+        match self {
+            EventKind::Crossing { .. } => "crossing",
+            EventKind::RedLightViolation { .. } => "red_light_violation",
+            EventKind::Collision { .. } => "collision",
+            EventKind::LaneChangeStarted { .. } => "lane_change_started",
+            EventKind::LaneChangeDone { .. } => "lane_change_done",
+            EventKind::TripFinished => "trip_finished",
+            EventKind::ModeChange { .. } => "mode_change",
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]

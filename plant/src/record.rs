@@ -204,6 +204,7 @@ fn write_all(out: BufWriter<File>, info: &RunInfo, rx: Receiver<(u64, Record)>) 
         ch.bsm.push(add(&mut w, &topic::bsm(id), s_bsm)?);
     }
 
+    let mut totals = Totals::default();
     let mut buf = Vec::with_capacity(4096);
     for (k, record) in rx {
         buf.clear();
@@ -221,6 +222,7 @@ fn write_all(out: BufWriter<File>, info: &RunInfo, rx: Receiver<(u64, Record)>) 
         let seq = ch.seq.entry(channel).or_insert(0);
         *seq += 1;
         let time_ns = (k as f64 * info.step_s * 1e9).round() as u64;
+        totals.count(channel, time_ns, &record);
         w.write_to_known_channel(
             &mcap::records::MessageHeader {
                 channel_id: channel,
@@ -231,6 +233,83 @@ fn write_all(out: BufWriter<File>, info: &RunInfo, rx: Receiver<(u64, Record)>) 
             &buf,
         )?;
     }
+    // What `plant inspect summary` needs beyond the MCAP statistics, so that it can
+    // answer from the summary section without reading the chunks.
+    w.write_metadata(&mcap::records::Metadata {
+        name: RUN_TOTALS_METADATA.to_string(),
+        metadata: totals.into_metadata(),
+    })?;
     w.finish()?;
     Ok(())
+}
+
+/// Name of the metadata record written at the end of a run with its totals.
+pub const RUN_TOTALS_METADATA: &str = "run_totals";
+
+/// Counts kept while writing, for the `run_totals` metadata.
+#[derive(Default)]
+struct Totals {
+    /// Per channel id: first and last log time (ns).
+    span_ns: BTreeMap<u16, (u64, u64)>,
+    sent: u64,
+    receptions: u64,
+    delivered: u64,
+    dropped: BTreeMap<&'static str, u64>,
+    events: BTreeMap<&'static str, u64>,
+    mode_changes: BTreeMap<&'static str, u64>,
+    last_ns: u64,
+}
+
+impl Totals {
+    fn count(&mut self, channel: u16, time_ns: u64, record: &Record) {
+        let span = self.span_ns.entry(channel).or_insert((time_ns, time_ns));
+        span.1 = span.1.max(time_ns);
+        self.last_ns = self.last_ns.max(time_ns);
+        match record {
+            Record::Bsm(..) | Record::Spat(_) | Record::Map(_) => self.sent += 1,
+            Record::Decision(d) => {
+                self.receptions += 1;
+                if d.delivered == 1 {
+                    self.delivered += 1;
+                } else {
+                    let why = shared::radio::reason_of(d.reason).map_or("unknown", |r| r.as_str());
+                    *self.dropped.entry(why).or_insert(0) += 1;
+                }
+            }
+            Record::Event(e) => {
+                *self.events.entry(e.kind.name()).or_insert(0) += 1;
+                if let crate::physics::EventKind::ModeChange { reason, .. } = &e.kind {
+                    *self.mode_changes.entry(reason.name()).or_insert(0) += 1;
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn into_metadata(self) -> BTreeMap<String, String> {
+        let spans: BTreeMap<String, (u64, u64)> = self
+            .span_ns
+            .iter()
+            .map(|(id, span)| (id.to_string(), *span))
+            .collect();
+        let mut m = BTreeMap::new();
+        let json = |v: serde_json::Value| v.to_string();
+        m.insert("channel_span_ns".into(), json(serde_json::json!(spans)));
+        m.insert(
+            "radio".into(),
+            json(serde_json::json!({
+                "sent": self.sent,
+                "receptions": self.receptions,
+                "delivered": self.delivered,
+                "dropped": self.dropped,
+            })),
+        );
+        m.insert("events".into(), json(serde_json::json!(self.events)));
+        m.insert(
+            "mode_changes".into(),
+            json(serde_json::json!(self.mode_changes)),
+        );
+        m.insert("sim_end_ns".into(), self.last_ns.to_string());
+        m
+    }
 }

@@ -16,10 +16,10 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, anyhow, bail};
 use shared::faults::FaultPlan;
 use shared::fleet::Fleet;
-use shared::msg::{Bsm, Command, Decision, Map, PlanEntry, Spat, Tick};
+use shared::msg::{Bsm, Command, Decision, Map, Mode, ModeReason, PlanEntry, Spat, Tick};
 use shared::transport::{self, Domain, Role, RunServices, RunSize};
 
-use crate::physics::{PlantEvent, World};
+use crate::physics::{EventKind, PlantEvent, World};
 use crate::record::{Record, Recorder, RunInfo};
 
 /// How a run ended, for the exit code.
@@ -281,6 +281,8 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     let mut cmds = vec![Command::default(); n];
     let mut sensed = vec![shared::msg::Sensed::default(); n];
     let mut have_cmd = vec![false; n];
+    // (mode, reason) of each car's last command, for the mode-change events.
+    let mut last_mode: Vec<Option<(Mode, ModeReason)>> = vec![None; n];
     let mut bsms: Vec<(usize, Bsm)> = Vec::with_capacity(n * 2);
     let mut spats: Vec<Spat> = Vec::with_capacity(2);
     let mut maps: Vec<Map> = Vec::with_capacity(2);
@@ -395,6 +397,25 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         }
 
         events.clear();
+        for (i, c) in cmds.iter().enumerate() {
+            let (Some(to), Some(reason)) = (Mode::from_u8(c.mode), ModeReason::from_u8(c.reason))
+            else {
+                continue;
+            };
+            if last_mode[i] != Some((to, reason)) {
+                events.push(PlantEvent {
+                    k,
+                    car: ids[i],
+                    kind: EventKind::ModeChange {
+                        from: last_mode[i].map(|m| m.0),
+                        from_reason: last_mode[i].map(|m| m.1),
+                        to,
+                        reason,
+                    },
+                });
+                last_mode[i] = Some((to, reason));
+            }
+        }
         world.step(k, &cmds, &mut events);
         for e in &events {
             recorder.record(k, Record::Event(e.clone()));
@@ -444,6 +465,7 @@ fn write_manifest(recording: &Path, run_id: &str, pids: &[(String, u32)]) -> Res
     );
     let body = serde_json::json!({
         "run_id": run_id,
+        "recorded_at_utc": humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
         "transport": "iceoryx2 ipc",
         "processes": procs,
     });

@@ -1144,6 +1144,7 @@ mod tests {
                     p99: 45.0,
                 },
             },
+            recording_warning: None,
         };
         let recording = PathBuf::from(format!("run-{}.mcap", job.index));
         Outcome {

@@ -53,10 +53,16 @@ pub struct Sensed {
     pub speed_mps: f64,
     pub accel_mps2: f64,
     /// Radar: rear bumper of the car ahead minus our front bumper.
+    /// NaN when absent, which JSON writes as null.
+    #[schemars(with = "Option<f64>")]
     pub gap_m: f64,
     /// Radar: speed of the car ahead minus ours.
+    /// NaN when absent, which JSON writes as null.
+    #[schemars(with = "Option<f64>")]
     pub rel_speed_mps: f64,
     /// Radar: acceleration of the car ahead (automotive radars track it).
+    /// NaN when absent, which JSON writes as null.
+    #[schemars(with = "Option<f64>")]
     pub lead_accel_mps2: f64,
 }
 
@@ -92,6 +98,8 @@ pub struct Bsm {
     pub length_m: f64,
     pub width_m: f64,
     /// Planned arrival at the stop line (absolute sim time); NaN if none.
+    /// NaN when absent, which JSON writes as null.
+    #[schemars(with = "Option<f64>")]
     pub planned_arrival_s: f64,
 }
 
@@ -163,10 +171,14 @@ pub struct Command {
     pub target_lane: u8,
     /// Controller mode, `Mode as u8`, recorded so a run explains itself.
     pub mode: u8,
-    pub _pad: [u8; 2],
+    /// Why the controller is in that mode, `ModeReason as u8`.
+    pub reason: u8,
+    pub _pad: u8,
     /// Commanded longitudinal acceleration (before actuator delay and bounds).
     pub accel_mps2: f64,
     /// The planned stop-line arrival the controller follows; NaN if none.
+    /// NaN when absent, which JSON writes as null.
+    #[schemars(with = "Option<f64>")]
     pub planned_arrival_s: f64,
 }
 
@@ -231,6 +243,8 @@ pub struct PlanEntry {
     pub _pad: [u8; 5],
     pub planned_arrival_s: f64,
     /// Planned arrival of `predecessor_id` (NaN for the cluster leader).
+    /// NaN when absent, which JSON writes as null.
+    #[schemars(with = "Option<f64>")]
     pub predecessor_arrival_s: f64,
     /// Last planned arrival of the cluster: the leader holds its speed until then.
     pub cluster_last_arrival_s: f64,
@@ -240,6 +254,7 @@ pub struct PlanEntry {
 
 /// Controller modes a vehicle reports in its command.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
 #[repr(u8)]
 pub enum Mode {
     /// No SPaT or MAP yet: keep speed, keep the gap.
@@ -256,20 +271,96 @@ pub enum Mode {
     LaneChange = 5,
     /// Coop-EAD: following by the consensus law (Eq. 22).
     Consensus = 6,
+    /// Coop-EAD: the reference's messages stopped; following by Eq. 22 its state
+    /// extrapolated from its last BSM, for a bounded time.
+    Extrapolating = 7,
+    /// Coop-EAD fallback: sensor-based ACC (radar gap at the larger Ego-EAD headway,
+    /// speed from the car's own eco-approach to the last SPaT) until the reference is
+    /// heard again.
+    Acc = 8,
+    /// Coop-EAD cluster leader without SPaT: braking to stop at the line.
+    StopAtLine = 9,
 }
 
 impl Mode {
+    pub const ALL: [Mode; 10] = [
+        Mode::Waiting,
+        Mode::EcoApproach,
+        Mode::GapControl,
+        Mode::Departing,
+        Mode::Finished,
+        Mode::LaneChange,
+        Mode::Consensus,
+        Mode::Extrapolating,
+        Mode::Acc,
+        Mode::StopAtLine,
+    ];
+
     pub fn from_u8(v: u8) -> Option<Mode> {
-        Some(match v {
-            0 => Mode::Waiting,
-            1 => Mode::EcoApproach,
-            2 => Mode::GapControl,
-            3 => Mode::Departing,
-            4 => Mode::Finished,
-            5 => Mode::LaneChange,
-            6 => Mode::Consensus,
-            _ => return None,
-        })
+        Mode::ALL.get(v as usize).copied()
+    }
+
+    /// The name used in recordings, events and CSV.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Waiting => "waiting",
+            Mode::EcoApproach => "eco_approach",
+            Mode::GapControl => "gap_control",
+            Mode::Departing => "departing",
+            Mode::Finished => "finished",
+            Mode::LaneChange => "lane_change",
+            Mode::Consensus => "consensus",
+            Mode::Extrapolating => "extrapolating",
+            Mode::Acc => "acc",
+            Mode::StopAtLine => "stop_at_line",
+        }
+    }
+}
+
+/// Why a controller is in its mode (Command::reason): the nominal case, or the
+/// communication fault it is degrading around.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+#[repr(u8)]
+pub enum ModeReason {
+    /// As the policy intends.
+    Nominal = 0,
+    /// Coop-EAD without a cluster plan (none heard yet): driving as Ego-EAD.
+    NoPlan = 1,
+    /// The reference car's last BSM is older than the consensus timeout.
+    ReferenceStale = 2,
+    /// The reference car has not been heard for longer than extrapolation may last
+    /// (or not at all, or it ended its trip).
+    ReferenceLost = 3,
+    /// No SPaT heard for longer than its timeout.
+    SpatLost = 4,
+    /// The cluster plan has not been heard again for longer than its lifetime.
+    PlanExpired = 5,
+}
+
+impl ModeReason {
+    pub const ALL: [ModeReason; 6] = [
+        ModeReason::Nominal,
+        ModeReason::NoPlan,
+        ModeReason::ReferenceStale,
+        ModeReason::ReferenceLost,
+        ModeReason::SpatLost,
+        ModeReason::PlanExpired,
+    ];
+
+    pub fn from_u8(v: u8) -> Option<ModeReason> {
+        ModeReason::ALL.get(v as usize).copied()
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ModeReason::Nominal => "nominal",
+            ModeReason::NoPlan => "no_plan",
+            ModeReason::ReferenceStale => "reference_stale",
+            ModeReason::ReferenceLost => "reference_lost",
+            ModeReason::SpatLost => "spat_lost",
+            ModeReason::PlanExpired => "plan_expired",
+        }
     }
 }
 
@@ -360,16 +451,16 @@ mod tests {
     }
 
     #[test]
-    fn mode_round_trips() {
-        for m in [
-            Mode::Waiting,
-            Mode::EcoApproach,
-            Mode::GapControl,
-            Mode::Departing,
-            Mode::Finished,
-        ] {
+    fn mode_and_reason_round_trip_and_name_as_serde_does() {
+        for m in Mode::ALL {
             assert_eq!(Mode::from_u8(m as u8), Some(m));
+            assert_eq!(serde_json::to_value(m).unwrap(), m.name());
         }
-        assert_eq!(Mode::from_u8(99), None);
+        assert_eq!(Mode::from_u8(Mode::ALL.len() as u8), None);
+        for r in ModeReason::ALL {
+            assert_eq!(ModeReason::from_u8(r as u8), Some(r));
+            assert_eq!(serde_json::to_value(r).unwrap(), r.name());
+        }
+        assert_eq!(ModeReason::from_u8(99), None);
     }
 }

@@ -687,18 +687,22 @@ pub fn notify(n: &Notifier<ipc::Service>, service: &str) -> Result<(), Transport
 }
 
 /// Wait up to `timeout` for notifications; calls `f` with each fired event id and
-/// returns how many ids fired.
+/// returns how many ids fired. A signal that interrupts the wait ends it early with
+/// nothing fired: the caller's loop looks at its signal flag and waits again.
 pub fn wait(
     l: &Listener<ipc::Service>,
     service: &str,
     timeout: Duration,
     mut f: impl FnMut(usize),
 ) -> Result<u64, TransportError> {
-    l.timed_wait(|a| f(a.id.as_value()), timeout)
-        .map_err(|e| TransportError::Event {
+    match l.timed_wait(|a| f(a.id.as_value()), timeout) {
+        Ok(n) => Ok(n),
+        Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(0),
+        Err(e) => Err(TransportError::Event {
             service: service.into(),
             detail: detail(e),
-        })
+        }),
+    }
 }
 
 /// Raise the soft open-file limit to the hard limit: iceoryx2 uses several descriptors

@@ -31,6 +31,57 @@ fn run_ok(args: &[&str], out: &Path) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
+/// A controller's mode change as the plant recorded it.
+#[derive(Debug)]
+struct ModeChange {
+    t_s: f64,
+    car: u64,
+    from: String,
+    to: String,
+    reason: String,
+}
+
+fn mode_changes(file: &Path) -> Vec<ModeChange> {
+    let bytes = std::fs::read(file).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == "/plant/events")
+        .filter_map(|m| {
+            let e: Value = serde_json::from_slice(&m.data).unwrap();
+            (e["kind"] == "mode_change").then(|| ModeChange {
+                t_s: m.log_time as f64 * 1e-9,
+                car: e["car"].as_u64().unwrap(),
+                from: e["from"].as_str().unwrap_or("").to_string(),
+                to: e["to"].as_str().unwrap().to_string(),
+                reason: e["reason"].as_str().unwrap().to_string(),
+            })
+        })
+        .collect()
+}
+
+/// The first change of `car` into `to` for `reason` within [from_s, to_s].
+fn find_change<'a>(
+    changes: &'a [ModeChange],
+    car: u64,
+    to: &str,
+    reason: &str,
+    window_s: (f64, f64),
+) -> &'a ModeChange {
+    changes
+        .iter()
+        .find(|c| {
+            c.car == car
+                && c.to == to
+                && c.reason == reason
+                && (window_s.0..=window_s.1).contains(&c.t_s)
+        })
+        .unwrap_or_else(|| {
+            let mine: Vec<_> = changes.iter().filter(|c| c.car == car).collect();
+            panic!("car {car}: no change to {to} ({reason}) in {window_s:?}: {mine:#?}")
+        })
+}
+
 /// Every recorded decision, in recording order.
 fn decisions(file: &Path) -> Vec<Value> {
     let bytes = std::fs::read(file).unwrap();
@@ -258,4 +309,67 @@ fn coop_stays_safe_under_loss_and_latency_and_a_silent_leader() {
         "{}",
         m["channel"]
     );
+    // Its follower (car 2) and the other lane's string leader (car 4) extrapolate it
+    // for up to 1 s after its last BSM, then drive by ACC until it is heard again; car
+    // 1 itself hears no SPaT and brakes for the line 2 s in, until its radio returns.
+    let changes = mode_changes(&out);
+    for car in [2, 4] {
+        let x = find_change(
+            &changes,
+            car,
+            "extrapolating",
+            "reference_stale",
+            (12.2, 12.5),
+        );
+        let a = find_change(&changes, car, "acc", "reference_lost", (x.t_s, 13.2));
+        assert_eq!(a.from, "extrapolating");
+        assert!(a.t_s - x.t_s <= 1.0, "{x:?} {a:?}");
+    }
+    find_change(&changes, 4, "consensus", "nominal", (17.0, 17.5));
+    find_change(&changes, 1, "stop_at_line", "spat_lost", (13.9, 14.3));
+    find_change(&changes, 1, "eco_approach", "nominal", (17.0, 17.5));
+    assert_eq!(t["red_light_violations"], 0, "{t}");
+}
+
+#[test]
+fn coop_survives_the_rsu_going_down_for_17_s() {
+    let dir = tempfile::tempdir().unwrap();
+    let faults = write(
+        dir.path(),
+        "rsu.toml",
+        "[[scheduled]]\nkind = \"rsu_down\"\nfrom_s = 5.0\nto_s = 22.0\n",
+    );
+    let out = dir.path().join("rsu.mcap");
+    run_ok(
+        &[
+            "run",
+            "--policy",
+            "coop",
+            "--faults",
+            faults.to_str().unwrap(),
+        ],
+        &out,
+    );
+    let m = metrics_json(&out);
+    let t = &m["totals"];
+    assert_eq!(t["collisions"], 0, "{t}");
+    assert_eq!(t["red_light_violations"], 0, "{t}");
+    assert!(t["min_gap_m"].as_f64().unwrap() >= 2.0, "{t}");
+    assert_eq!(t["finished"], 16, "{t}");
+    let changes = mode_changes(&out);
+    // No SPaT for 2 s: the cluster leaders brake for the line.
+    for car in [1, 16] {
+        find_change(&changes, car, "stop_at_line", "spat_lost", (6.9, 7.2));
+    }
+    // The last plan was heard just before 5 s; 10 s later every car that can still
+    // stop drops it and drives as Ego-EAD.
+    let expired: Vec<u64> = changes
+        .iter()
+        .filter(|c| c.reason == "plan_expired" && (14.0..15.2).contains(&c.t_s))
+        .map(|c| c.car)
+        .collect();
+    assert!(expired.len() >= 10, "{expired:?}");
+    // The RSU back: plans and SPaT again, the leaders back on their eco-approach.
+    find_change(&changes, 1, "eco_approach", "nominal", (22.0, 23.5));
+    find_change(&changes, 4, "consensus", "nominal", (22.0, 23.5));
 }

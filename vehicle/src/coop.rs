@@ -31,7 +31,7 @@
 //! sweeps tau in a delayed simulation.
 
 use shared::fleet::VehicleParams;
-use shared::msg::{Bsm, Command, Mode, PlanEntry, Role, Sensed};
+use shared::msg::{Bsm, Command, Mode, ModeReason, PlanEntry, Role, Sensed};
 use shared::profile::{ApproachProfile, Limits};
 
 use crate::SafetyContext;
@@ -55,8 +55,17 @@ const K_POS: f64 = 0.25;
 /// the acceleration it allows itself for it.
 const K_RETURN: f64 = 0.5;
 const RETURN_ACCEL_MPS2: f64 = 1.0;
-/// A reference car not heard for this long (s) is not followed: three BSM periods.
+/// A reference car's BSM up to this old (s) is followed as it is, by Eq. 22 with
+/// tau(t) its age: three BSM periods.
 const REFERENCE_TIMEOUT_S: f64 = 0.35;
+/// An older one is extrapolated (at its reported acceleration) up to this age (s),
+/// then the car falls back to sensor-based ACC until it hears the reference again.
+pub const EXTRAPOLATION_LIMIT_S: f64 = 1.0;
+/// A cluster leader that has heard no SPaT for this long (s, 20 SPaT periods) stops
+/// at the line.
+pub const SPAT_TIMEOUT_S: f64 = 2.0;
+/// A plan not heard again for this long (s, ten re-broadcasts) has expired.
+pub const PLAN_LIFETIME_S: f64 = 10.0;
 /// A Coop-EAD car reaches the line at the earliest this long after its green starts
 /// when the stop-line guard binds: followers of a late or noisy reference.
 const GUARD_LATE_S: f64 = 0.05;
@@ -104,15 +113,16 @@ impl CoopController {
 
     pub fn step(&mut self, s: &Sensed, inbox: &Inbox) -> Command {
         let v_cruise = *self.v_cruise_mps.get_or_insert(s.speed_mps);
-        let (Some(plan), Some(map), Some(_)) = (inbox.plan, inbox.map, inbox.spat) else {
-            return self.ego.step(s, inbox);
+        let (Some(plan), Some(map), Some(spat)) = (inbox.plan, inbox.map, inbox.spat) else {
+            return self.fallback(s, inbox, None, ModeReason::NoPlan);
         };
         let mut cmd = Command {
             k: s.k,
             id: s.id,
             target_lane: s.lane,
             mode: Mode::Consensus as u8,
-            _pad: [0; 2],
+            reason: ModeReason::Nominal as u8,
+            _pad: 0,
             accel_mps2: 0.0,
             planned_arrival_s: plan.planned_arrival_s,
         };
@@ -123,12 +133,44 @@ impl CoopController {
         let p = self.params.clone();
         let v_lim = map.speed_limit_mps;
         let d_m = map.stop_line_m - s.x_front_m;
+        let committed = d_m <= s.speed_mps * s.speed_mps / (2.0 * p.d_max_mps2) + 1.0;
+
+        // A plan not heard again for its lifetime is void (the RSU went quiet, or
+        // replanned without us): drive as Ego-EAD. Not once the car is committed to
+        // the line: the RSU stops planning a car that can no longer stop.
+        if d_m > 0.0 && !committed && self.age_k_s(s, plan.k) > PLAN_LIFETIME_S {
+            self.leader = None;
+            return self.fallback(s, inbox, None, ModeReason::PlanExpired);
+        }
 
         // Lane change first (Sec. III.C): at constant speed, into a safe gap only.
         if plan.lane != s.lane || s.changing_lane == 1 {
             cmd.mode = Mode::LaneChange as u8;
-            if s.changing_lane == 0 && self.lane_change_is_safe(s, plan.lane, inbox) {
+            let starts = s.changing_lane == 0 && self.lane_change_is_safe(s, plan.lane, inbox);
+            if starts {
                 cmd.target_lane = plan.lane;
+            }
+            if s.changing_lane == 0 && !starts {
+                // Waiting for a gap: line up behind the planned predecessor in the
+                // target lane (Eq. 22, as it will follow it there), so that the gap
+                // its slot needs opens beside us; the safety layers mind our lane.
+                let a = match inbox.bsm_of(plan.predecessor_id) {
+                    Some(b) if self.age_s(s, b) <= EXTRAPOLATION_LIMIT_S => {
+                        let now = extrapolated(b, self.age_s(s, b), s.k);
+                        self.consensus_accel(s, &plan, &now)
+                    }
+                    _ => 0.0,
+                };
+                let ctx = SafetyContext {
+                    gap: GapPolicy::coop(),
+                    step_s: self.step_s,
+                    v_lim_mps: v_lim,
+                    d_m,
+                    green: Some((plan.green_start_s - s.t_s, GUARD_LATE_S)),
+                };
+                let mut mode = cmd.mode;
+                cmd.accel_mps2 = crate::safe_accel(a, &mut mode, s, &p, &ctx);
+                return cmd;
             }
             let mut cap = gap_cap(s, &p, GapPolicy::coop()).unwrap_or(f64::INFINITY);
             if emergency_brake_needed(s, &p, self.step_s) {
@@ -138,7 +180,20 @@ impl CoopController {
             return cmd;
         }
 
+        let mut green = Some((plan.green_start_s - s.t_s, GUARD_LATE_S));
         let a = match Role::from_u8(plan.role) {
+            Some(Role::ClusterLeader)
+                if d_m > 0.0 && !committed && self.age_k_s(s, spat.k) > SPAT_TIMEOUT_S =>
+            {
+                // Without SPaT the leader cannot know its green is still coming: it
+                // brakes to stop at the line (unless too close to stop), and plans its
+                // approach afresh when SPaT is heard again.
+                cmd.mode = Mode::StopAtLine as u8;
+                cmd.reason = ModeReason::SpatLost as u8;
+                self.leader = None;
+                green = Some((f64::INFINITY, 0.0));
+                0.0
+            }
             Some(Role::ClusterLeader) => {
                 cmd.mode = Mode::EcoApproach as u8;
                 self.leader_accel(s, &plan, d_m, v_lim, v_cruise)
@@ -148,10 +203,18 @@ impl CoopController {
                     Some(b) if self.age_s(s, b) <= REFERENCE_TIMEOUT_S => {
                         self.consensus_accel(s, &plan, b)
                     }
+                    Some(b) if self.age_s(s, b) <= EXTRAPOLATION_LIMIT_S => {
+                        cmd.mode = Mode::Extrapolating as u8;
+                        cmd.reason = ModeReason::ReferenceStale as u8;
+                        let now = extrapolated(b, self.age_s(s, b), s.k);
+                        self.consensus_accel(s, &plan, &now)
+                    }
                     // Nothing heard from the reference yet, or no longer (it ended
-                    // its trip, or its radio went quiet): drive on our own, as
-                    // Ego-EAD does, until it is heard again.
-                    _ if s.k > 0 => return self.ego.step(s, inbox),
+                    // its trip, or its radio went quiet): sensor-based ACC until it
+                    // is heard again.
+                    _ if s.k > 0 => {
+                        return self.fallback(s, inbox, Some(Mode::Acc), ModeReason::ReferenceLost);
+                    }
                     _ => 0.0,
                 }
             }
@@ -162,17 +225,40 @@ impl CoopController {
             step_s: self.step_s,
             v_lim_mps: v_lim,
             d_m,
-            green: Some((plan.green_start_s - s.t_s, GUARD_LATE_S)),
+            green,
         };
         cmd.accel_mps2 = crate::safe_accel(a, &mut cmd.mode, s, &p, &ctx);
         cmd
+    }
+
+    /// Drive as Ego-EAD (its eco-approach from SPaT, its radar gap at the Ego-EAD
+    /// headway), reporting `mode` (Ego's own if None) and `reason`.
+    fn fallback(
+        &mut self,
+        s: &Sensed,
+        inbox: &Inbox,
+        mode: Option<Mode>,
+        reason: ModeReason,
+    ) -> Command {
+        let mut cmd = self.ego.step(s, inbox);
+        if let Some(m) = mode
+            && cmd.mode != Mode::Finished as u8
+        {
+            cmd.mode = m as u8;
+        }
+        cmd.reason = reason as u8;
+        cmd
+    }
+
+    fn age_k_s(&self, s: &Sensed, sent_k: u64) -> f64 {
+        s.k.saturating_sub(sent_k) as f64 * self.step_s
     }
 
     fn age_s(&self, s: &Sensed, b: &Bsm) -> f64 {
         s.k.saturating_sub(b.k) as f64 * self.step_s
     }
 
-    /// Eq. 22 against the reference car's last BSM.
+    /// Eq. 22 against the reference car's BSM (its last, or that extrapolated).
     ///
     /// In equilibrium Eq. 22 holds the gap `d_g = v_j (t_g + tau)` behind the
     /// reference's position as its BSM reported it, `age` ago, so the headway at the
@@ -288,10 +374,11 @@ impl CoopController {
         if s.blind_spot & side_bit != 0 {
             return false;
         }
-        // A car in that lane we have not heard from lately may be anywhere near.
+        // A car in that lane we have not heard from for longer than we would
+        // extrapolate a reference may be anywhere near.
         let stale_nearby = inbox.bsms().iter().any(|b| {
             (b.lane == lane || (b.changing_lane == 1 && b.lane.abs_diff(lane) <= 1))
-                && self.age_s(s, b) > REFERENCE_TIMEOUT_S
+                && self.age_s(s, b) > EXTRAPOLATION_LIMIT_S
                 && (b.x_m - (s.x_front_m - p.antenna_to_front_m)).abs()
                     < STALE_EXCLUSION_M + b.speed_mps * self.age_s(s, b)
         });
@@ -306,6 +393,9 @@ impl CoopController {
             .filter(|b| b.lane == lane || (b.changing_lane == 1 && b.lane.abs_diff(lane) <= 1))
             .all(|b| {
                 let age = s.k.saturating_sub(b.k) as f64 * self.step_s;
+                // Extrapolated at its reported speed, it may be off by what braking
+                // or accelerating hard since its BSM would have moved it.
+                let need = need + 0.5 * p.a_max_mps2.max(p.d_max_mps2) * age * age;
                 // Their front bumper: antenna plus the antenna-to-front of a car like ours.
                 let l_f = (b.length_m - p.antenna_to_rear_m).max(0.0);
                 let gap_at = |t: f64| {
@@ -338,6 +428,23 @@ impl CoopController {
                 };
                 clear && !emergency_brake_needed(&after, p, self.step_s)
             })
+    }
+}
+
+/// The reference's state `age_s` after its BSM, at its reported acceleration (no
+/// reversing), stamped as if sent at tick `now_k`.
+fn extrapolated(b: &Bsm, age_s: f64, now_k: u64) -> Bsm {
+    // A braking car stops; it does not reverse.
+    let t_stop = if b.accel_mps2 < 0.0 {
+        (b.speed_mps / -b.accel_mps2).min(age_s)
+    } else {
+        age_s
+    };
+    Bsm {
+        k: now_k,
+        x_m: b.x_m + b.speed_mps * t_stop + 0.5 * b.accel_mps2 * t_stop * t_stop,
+        speed_mps: (b.speed_mps + b.accel_mps2 * t_stop).max(0.0),
+        ..*b
     }
 }
 
@@ -400,5 +507,176 @@ mod tests {
             // The explicit integration lags the follower by one step: 8 m/s x 10 ms.
             assert!(worst_late < 0.1, "tau {tau}: spacing error {worst_late} m");
         }
+    }
+
+    use shared::fleet::Fleet;
+    use shared::msg::{Map, NO_CAR, Spat};
+
+    const STEP: f64 = 0.01;
+
+    /// Car 2 of a two-car string in lane 0, 100 m before the line at 12 m/s; car 1
+    /// (its reference, the cluster leader) 20 m ahead. `k` is the tick now.
+    fn scene(k: u64, role: Role) -> (CoopController, Sensed, Inbox) {
+        let fleet = Fleet::paper();
+        let p = fleet.cars[1].params.clone();
+        let c = CoopController::new(p, STEP, fleet.road.lane_change_s);
+        let stop = 300.0;
+        let s = Sensed {
+            k,
+            t_s: k as f64 * STEP,
+            id: 2,
+            x_front_m: stop - 100.0,
+            speed_mps: 12.0,
+            ..Sensed::default()
+        };
+        let mut inbox = Inbox::with_capacity(2);
+        inbox.put_map(Map {
+            msg_cnt: 1,
+            stop_line_m: stop,
+            lane_count: 2,
+            speed_limit_mps: 17.88,
+            ..Map::default()
+        });
+        inbox.put_spat(Spat {
+            k,
+            msg_cnt: 1,
+            ..Spat::default()
+        });
+        let t_now = k as f64 * STEP;
+        inbox.put_plan(
+            2,
+            PlanEntry {
+                k,
+                plan_id: 1,
+                id: 2,
+                leader_id: 1,
+                predecessor_id: if role == Role::ClusterLeader {
+                    NO_CAR
+                } else {
+                    1
+                },
+                role: role as u8,
+                lane: 0,
+                seq: if role == Role::ClusterLeader { 1 } else { 2 },
+                planned_arrival_s: t_now + 9.0,
+                predecessor_arrival_s: t_now + 8.0,
+                cluster_last_arrival_s: t_now + 9.0,
+                green_start_s: t_now + 5.0,
+                green_end_s: t_now + 20.0,
+                ..PlanEntry::default()
+            },
+        );
+        (c, s, inbox)
+    }
+
+    fn reference_bsm(sent_k: u64, x_m: f64) -> Bsm {
+        Bsm {
+            k: sent_k,
+            id: 1,
+            msg_cnt: sent_k as u32 + 1,
+            x_m,
+            speed_mps: 12.0,
+            accel_mps2: -1.0,
+            length_m: 5.0,
+            ..Bsm::default()
+        }
+    }
+
+    fn mode_of(c: &Command) -> (Mode, ModeReason) {
+        (
+            Mode::from_u8(c.mode).unwrap(),
+            ModeReason::from_u8(c.reason).unwrap(),
+        )
+    }
+
+    #[test]
+    fn extrapolation_moves_the_reference_on_and_never_reverses_it() {
+        let b = reference_bsm(0, 100.0);
+        let e = extrapolated(&b, 0.5, 50);
+        assert_eq!(e.k, 50);
+        assert!((e.x_m - (100.0 + 12.0 * 0.5 - 0.5 * 0.25)).abs() < 1e-12);
+        assert!((e.speed_mps - 11.5).abs() < 1e-12);
+        // Braking at 1 m/s^2 from 12 m/s it stops after 12 s, 72 m on, and stays.
+        let e = extrapolated(&b, 30.0, 3000);
+        assert_eq!(e.speed_mps, 0.0);
+        assert!((e.x_m - 172.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_silent_reference_is_extrapolated_then_acc_then_rejoined() {
+        let k = 1000;
+        let x_ref = 300.0 - 100.0 + 20.0 - 1.0;
+        let (mut c, s, mut inbox) = scene(k, Role::Follower);
+        inbox.put_bsm(reference_bsm(k - 10, x_ref));
+        let fresh = c.step(&s, &inbox);
+        assert_eq!(fresh.mode, Mode::Consensus as u8, "{fresh:?}");
+        assert_eq!(fresh.reason, ModeReason::Nominal as u8);
+
+        let (mut c, s, mut inbox) = scene(k, Role::Follower);
+        inbox.put_bsm(reference_bsm(k - 60, x_ref));
+        let stale = c.step(&s, &inbox);
+        assert_eq!(
+            mode_of(&stale),
+            (Mode::Extrapolating, ModeReason::ReferenceStale)
+        );
+        // What the extrapolating law commands is Eq. 22 against the moved-on state.
+        let now = extrapolated(&reference_bsm(k - 60, x_ref), 0.6, k);
+        let plan = inbox.plan.unwrap();
+        let want = c.consensus_accel(&s, &plan, &now);
+        assert!(stale.accel_mps2 <= want + 1e-12);
+
+        let (mut c, s, mut inbox) = scene(k, Role::Follower);
+        inbox.put_bsm(reference_bsm(k - 150, x_ref));
+        let lost = c.step(&s, &inbox);
+        assert_eq!(mode_of(&lost), (Mode::Acc, ModeReason::ReferenceLost));
+        // Heard again: back to the consensus law.
+        inbox.put_bsm(reference_bsm(k - 1, x_ref + 17.0));
+        let back = c.step(&s, &inbox);
+        assert_eq!(mode_of(&back), (Mode::Consensus, ModeReason::Nominal));
+    }
+
+    #[test]
+    fn a_leader_without_spat_brakes_to_stop_at_the_line_unless_committed() {
+        let k = 1000;
+        let (mut c, s, mut inbox) = scene(k, Role::ClusterLeader);
+        let ok = c.step(&s, &inbox);
+        assert_eq!(mode_of(&ok), (Mode::EcoApproach, ModeReason::Nominal));
+        inbox.spat = Some(Spat {
+            k: k - 250,
+            ..inbox.spat.unwrap()
+        });
+        // 100 m out at 12 m/s: it can stop; it slows along a comfortable curve.
+        let s30 = Sensed {
+            x_front_m: 300.0 - 30.0,
+            ..s
+        };
+        let cmd = c.step(&s30, &inbox);
+        assert_eq!(mode_of(&cmd), (Mode::StopAtLine, ModeReason::SpatLost));
+        assert!(cmd.accel_mps2 < -1.0, "{cmd:?}");
+        // 10 m out at 12 m/s it cannot stop (d_max): it keeps to its plan.
+        let s10 = Sensed {
+            x_front_m: 300.0 - 10.0,
+            ..s
+        };
+        let cmd = c.step(&s10, &inbox);
+        assert_eq!(mode_of(&cmd).0, Mode::EcoApproach);
+    }
+
+    #[test]
+    fn a_plan_not_heard_for_its_lifetime_expires_into_ego_ead() {
+        let k = 3000;
+        let (mut c, s, mut inbox) = scene(k, Role::Follower);
+        inbox.put_bsm(reference_bsm(k - 1, 300.0 - 100.0 + 19.0));
+        let mut old = inbox.plan.unwrap();
+        old.k = k - (PLAN_LIFETIME_S / STEP) as u64 - 1;
+        inbox.plan = Some(old);
+        let cmd = c.step(&s, &inbox);
+        assert_eq!(cmd.reason, ModeReason::PlanExpired as u8);
+        assert_ne!(cmd.mode, Mode::Consensus as u8);
+        // Within its lifetime it is followed.
+        old.k = k - (PLAN_LIFETIME_S / STEP) as u64 + 10;
+        inbox.plan = Some(old);
+        let cmd = c.step(&s, &inbox);
+        assert_eq!(mode_of(&cmd), (Mode::Consensus, ModeReason::Nominal));
     }
 }

@@ -8,7 +8,7 @@
 
 use shared::arrival::earliest_time_to_arrival_smooth;
 use shared::fleet::VehicleParams;
-use shared::msg::{Command, Mode, Sensed};
+use shared::msg::{Command, Mode, ModeReason, Sensed};
 use shared::profile::{ApproachProfile, Limits, ProfileError};
 use shared::signal::GreenWindow;
 
@@ -78,7 +78,8 @@ impl EgoController {
             id: s.id,
             target_lane: s.lane,
             mode: Mode::Waiting as u8,
-            _pad: [0; 2],
+            reason: ModeReason::Nominal as u8,
+            _pad: 0,
             accel_mps2: 0.0,
             planned_arrival_s: f64::NAN,
         };

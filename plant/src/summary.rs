@@ -1,0 +1,412 @@
+//! `plant inspect summary`: what a recording is and holds, answered from the MCAP
+//! summary section (statistics, channels, metadata index) and the `run_totals`
+//! metadata the recorder writes at the end, without reading a single chunk. A file
+//! without them (cut short, or from an older version) is scanned in one streaming
+//! pass instead, and the summary says which way it was answered.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom};
+use std::path::Path;
+
+use anyhow::{Context, Result, anyhow};
+use mcap::records::Record;
+use serde::Serialize;
+use serde_json::Value;
+
+use crate::reader::{self, Item};
+use crate::record::{RUN_METADATA, RUN_TOTALS_METADATA, topic};
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct TopicSummary {
+    pub topic: String,
+    pub messages: u64,
+    /// Messages per sim second over the run.
+    pub rate_hz: f64,
+    pub first_s: Option<f64>,
+    pub last_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq, Default)]
+pub struct RadioTotals {
+    /// Broadcasts recorded (BSM, SPaT, MAP).
+    pub sent: u64,
+    /// Receptions decided by the receivers' channels.
+    pub receptions: u64,
+    pub delivered: u64,
+    pub dropped: BTreeMap<String, u64>,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Summary {
+    pub file: String,
+    pub bytes: u64,
+    pub complete: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub warning: Option<String>,
+    /// "summary section" or "full scan".
+    pub answered_from: &'static str,
+    pub fleet: String,
+    pub cars: usize,
+    pub policy: String,
+    pub seed: String,
+    pub step_s: String,
+    pub faults: String,
+    pub version: String,
+    /// From the manifest beside the recording (`<file>.run.json`), if it is there:
+    /// the recording itself holds nothing that differs between identical runs.
+    pub recorded_at_utc: Option<String>,
+    pub processes: Option<usize>,
+    pub run_id: Option<String>,
+    pub sim_duration_s: f64,
+    pub messages: u64,
+    pub topics: Vec<TopicSummary>,
+    pub radio: RadioTotals,
+    pub events: BTreeMap<String, u64>,
+    pub mode_changes: BTreeMap<String, u64>,
+}
+
+/// Footer record (opcode, length, summary start, summary offset start, CRC) and the
+/// closing magic.
+const FOOTER_BYTES: u64 = 1 + 8 + 8 + 8 + 4 + 8;
+
+/// What the summary section gives: per-channel topics and counts, and the metadata.
+struct Indexed {
+    topics: BTreeMap<u16, String>,
+    counts: BTreeMap<u16, u64>,
+    run: BTreeMap<String, String>,
+    totals: BTreeMap<String, String>,
+    messages: u64,
+}
+
+pub fn summarize(path: &Path) -> Result<Summary> {
+    let (_, bytes) = reader::open(path)?;
+    // A summary section that is missing, damaged or not ours: scan the file instead.
+    let fast = from_summary_section(path, bytes)
+        .ok()
+        .flatten()
+        .and_then(|ix| fast(path, bytes, ix).ok());
+    let mut s = match fast {
+        Some(s) => s,
+        None => scan(path, bytes)?,
+    };
+    manifest(path, &mut s);
+    Ok(s)
+}
+
+/// The summary section of a complete recording with our `run_totals`, or None.
+fn from_summary_section(path: &Path, bytes: u64) -> Result<Option<Indexed>> {
+    if bytes < 8 + FOOTER_BYTES {
+        return Ok(None);
+    }
+    let mut f = File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let mut tail = [0u8; FOOTER_BYTES as usize];
+    f.seek(SeekFrom::End(-(FOOTER_BYTES as i64)))?;
+    f.read_exact(&mut tail)?;
+    if &tail[29..] != mcap::MAGIC || tail[0] != mcap::records::op::FOOTER {
+        return Ok(None);
+    }
+    let summary_start = u64::from_le_bytes(tail[9..17].try_into().expect("8 bytes"));
+    if summary_start == 0 || summary_start >= bytes - FOOTER_BYTES {
+        return Ok(None);
+    }
+    let mut section = vec![0u8; (bytes - FOOTER_BYTES - summary_start) as usize];
+    f.seek(SeekFrom::Start(summary_start))?;
+    f.read_exact(&mut section)?;
+    let mut ix = Indexed {
+        topics: BTreeMap::new(),
+        counts: BTreeMap::new(),
+        run: BTreeMap::new(),
+        totals: BTreeMap::new(),
+        messages: 0,
+    };
+    let mut metadata_at: Vec<(String, u64, u64)> = Vec::new();
+    let mut have_stats = false;
+    for record in mcap::read::LinearReader::sans_magic(&section) {
+        match record.map_err(|e| anyhow!("{}: summary section: {e}", path.display()))? {
+            Record::Channel(c) => {
+                ix.topics.insert(c.id, c.topic);
+            }
+            Record::Statistics(st) => {
+                have_stats = true;
+                ix.messages = st.message_count;
+                ix.counts = st.channel_message_counts;
+            }
+            Record::MetadataIndex(m) => metadata_at.push((m.name, m.offset, m.length)),
+            _ => {}
+        }
+    }
+    for (name, offset, length) in metadata_at {
+        let target = match name.as_str() {
+            RUN_METADATA => &mut ix.run,
+            RUN_TOTALS_METADATA => &mut ix.totals,
+            _ => continue,
+        };
+        if length < 9 || offset + length > bytes {
+            return Ok(None);
+        }
+        let mut rec = vec![0u8; length as usize];
+        f.seek(SeekFrom::Start(offset))?;
+        f.read_exact(&mut rec)?;
+        if let Record::Metadata(m) = mcap::parse_record(rec[0], &rec[9..])? {
+            *target = m.metadata;
+        }
+    }
+    Ok((have_stats && !ix.run.is_empty() && !ix.totals.is_empty()).then_some(ix))
+}
+
+fn identity(path: &Path, bytes: u64, run: &BTreeMap<String, String>) -> Summary {
+    let get = |k: &str| run.get(k).cloned().unwrap_or_else(|| "?".into());
+    let cars = run
+        .get("fleet_toml")
+        .and_then(|t| shared::fleet::Fleet::from_toml_str(t, "<recording metadata>").ok())
+        .map_or(0, |f| f.cars.len());
+    Summary {
+        file: path.display().to_string(),
+        bytes,
+        complete: true,
+        warning: None,
+        answered_from: "summary section",
+        fleet: get("fleet_source"),
+        cars,
+        policy: get("policy"),
+        seed: get("seed"),
+        step_s: get("step_s"),
+        faults: get("faults_source"),
+        version: get("version"),
+        recorded_at_utc: None,
+        processes: None,
+        run_id: None,
+        sim_duration_s: 0.0,
+        messages: 0,
+        topics: Vec::new(),
+        radio: RadioTotals::default(),
+        events: BTreeMap::new(),
+        mode_changes: BTreeMap::new(),
+    }
+}
+
+fn fast(path: &Path, bytes: u64, ix: Indexed) -> Result<Summary> {
+    let mut s = identity(path, bytes, &ix.run);
+    let totals = &ix.totals;
+    let json = |k: &str| -> Result<Value> {
+        let t = totals
+            .get(k)
+            .ok_or_else(|| anyhow!("{}: `run_totals` lacks `{k}`", path.display()))?;
+        serde_json::from_str(t).with_context(|| format!("`run_totals` `{k}`"))
+    };
+    let spans: BTreeMap<String, (u64, u64)> = serde_json::from_value(json("channel_span_ns")?)?;
+    let end_ns: u64 = totals
+        .get("sim_end_ns")
+        .and_then(|t| t.parse().ok())
+        .unwrap_or(0);
+    s.sim_duration_s = end_ns as f64 * 1e-9;
+    s.messages = ix.messages;
+    for (id, topic) in &ix.topics {
+        let n = ix.counts.get(id).copied().unwrap_or(0);
+        let span = spans.get(&id.to_string());
+        s.topics
+            .push(topic_row(topic, n, span.copied(), s.sim_duration_s));
+    }
+    s.radio = serde_json::from_value(json("radio")?)?;
+    s.events = serde_json::from_value(json("events")?)?;
+    s.mode_changes = serde_json::from_value(json("mode_changes")?)?;
+    sort_topics(&mut s.topics);
+    Ok(s)
+}
+
+fn topic_row(topic: &str, n: u64, span_ns: Option<(u64, u64)>, duration_s: f64) -> TopicSummary {
+    TopicSummary {
+        topic: topic.to_string(),
+        messages: n,
+        rate_hz: if duration_s > 0.0 {
+            n as f64 / duration_s
+        } else {
+            0.0
+        },
+        first_s: span_ns.map(|s| s.0 as f64 * 1e-9),
+        last_s: span_ns.map(|s| s.1 as f64 * 1e-9),
+    }
+}
+
+/// Topics in a reading order: clock, RSU, channel, plant, then vehicles by id.
+fn sort_topics(topics: &mut [TopicSummary]) {
+    let key = |t: &str| -> (u8, u32, String) {
+        match t.strip_prefix("/vehicle/").and_then(|r| r.split_once('/')) {
+            Some((id, kind)) => (1, id.parse().unwrap_or(u32::MAX), kind.to_string()),
+            None => (0, 0, t.to_string()),
+        }
+    };
+    topics.sort_by_key(|t| key(&t.topic));
+}
+
+/// One streaming pass: for a file cut short, or one without `run_totals`.
+fn scan(path: &Path, bytes: u64) -> Result<Summary> {
+    let mut run = BTreeMap::new();
+    let mut per_topic: BTreeMap<String, (u64, u64, u64)> = BTreeMap::new();
+    let mut radio = RadioTotals::default();
+    let mut events: BTreeMap<String, u64> = BTreeMap::new();
+    let mut modes: BTreeMap<String, u64> = BTreeMap::new();
+    let mut messages = 0u64;
+    let mut end_ns = 0u64;
+    let ending = reader::for_each(path, |item| {
+        match item {
+            Item::Metadata(m) if m.name == RUN_METADATA => run = m.metadata.clone(),
+            Item::Metadata(_) => {}
+            Item::Message(msg) => {
+                messages += 1;
+                end_ns = end_ns.max(msg.log_time);
+                let t = msg.channel.topic.as_str();
+                let e = per_topic
+                    .entry(t.to_string())
+                    .or_insert((0, msg.log_time, msg.log_time));
+                e.0 += 1;
+                e.1 = e.1.min(msg.log_time);
+                e.2 = e.2.max(msg.log_time);
+                if t == topic::SPAT || t == topic::MAP || t.ends_with("/bsm") {
+                    radio.sent += 1;
+                } else if t == topic::DECISIONS {
+                    let v: Value = serde_json::from_slice(&msg.data)?;
+                    radio.receptions += 1;
+                    if v["delivered"].as_u64() == Some(1) {
+                        radio.delivered += 1;
+                    } else {
+                        let code = v["reason"].as_u64().unwrap_or(0) as u8;
+                        let why = shared::radio::reason_of(code).map_or("unknown", |r| r.as_str());
+                        *radio.dropped.entry(why.to_string()).or_insert(0) += 1;
+                    }
+                } else if t == topic::EVENTS {
+                    let v: Value = serde_json::from_slice(&msg.data)?;
+                    let kind = v["kind"].as_str().unwrap_or("unknown").to_string();
+                    if kind == "mode_change" {
+                        let r = v["reason"].as_str().unwrap_or("unknown").to_string();
+                        *modes.entry(r).or_insert(0) += 1;
+                    }
+                    *events.entry(kind).or_insert(0) += 1;
+                }
+            }
+        }
+        Ok(true)
+    })?;
+    let mut s = identity(path, bytes, &run);
+    s.answered_from = "full scan";
+    s.complete = ending.is_complete();
+    s.warning = ending.warning(path);
+    s.sim_duration_s = end_ns as f64 * 1e-9;
+    s.messages = messages;
+    s.topics = per_topic
+        .iter()
+        .map(|(t, (n, a, b))| topic_row(t, *n, Some((*a, *b)), s.sim_duration_s))
+        .collect();
+    sort_topics(&mut s.topics);
+    s.radio = radio;
+    s.events = events;
+    s.mode_changes = modes;
+    Ok(s)
+}
+
+/// Date, processes and run id from `<file>.run.json`, when it is beside the file.
+fn manifest(path: &Path, s: &mut Summary) {
+    let side = format!("{}.run.json", path.display());
+    let Ok(text) = std::fs::read_to_string(&side) else {
+        return;
+    };
+    let Ok(v) = serde_json::from_str::<Value>(&text) else {
+        return;
+    };
+    s.recorded_at_utc = v["recorded_at_utc"].as_str().map(str::to_string);
+    s.processes = v["processes"].as_array().map(Vec::len);
+    s.run_id = v["run_id"].as_str().map(str::to_string);
+}
+
+/// The human-readable summary.
+pub fn render(s: &Summary) -> String {
+    use std::fmt::Write as _;
+    let mut o = String::new();
+    let state = if s.complete { "complete" } else { "CUT SHORT" };
+    let _ = writeln!(
+        o,
+        "recording  {} ({:.1} MB, {state}; answered from the {})",
+        s.file,
+        s.bytes as f64 / 1e6,
+        s.answered_from
+    );
+    let _ = writeln!(
+        o,
+        "run        fleet {} ({} cars), policy {}, seed {}, step {} s, faults {}, plant {}",
+        s.fleet, s.cars, s.policy, s.seed, s.step_s, s.faults, s.version
+    );
+    let _ = writeln!(
+        o,
+        "recorded   {}, {} processes{}",
+        s.recorded_at_utc
+            .as_deref()
+            .unwrap_or("(no manifest beside the file)"),
+        s.processes.map_or("?".into(), |n| n.to_string()),
+        s.run_id
+            .as_ref()
+            .map_or(String::new(), |r| format!(" (run {r})"))
+    );
+    let _ = writeln!(
+        o,
+        "sim time   {:.2} s, {} messages on {} topics",
+        s.sim_duration_s,
+        s.messages,
+        s.topics.len()
+    );
+    let r = &s.radio;
+    let dropped = if r.dropped.is_empty() {
+        "none".to_string()
+    } else {
+        r.dropped
+            .iter()
+            .map(|(k, v)| format!("{k} {v}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let _ = writeln!(
+        o,
+        "radio      {} sent; {} receptions: {} delivered ({:.1} %); dropped: {dropped}",
+        r.sent,
+        r.receptions,
+        r.delivered,
+        if r.receptions == 0 {
+            0.0
+        } else {
+            100.0 * r.delivered as f64 / r.receptions as f64
+        }
+    );
+    let list = |m: &BTreeMap<String, u64>| {
+        if m.is_empty() {
+            "none".to_string()
+        } else {
+            m.iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+    };
+    let _ = writeln!(o, "events     {}", list(&s.events));
+    let _ = writeln!(o, "modes      changes by reason: {}", list(&s.mode_changes));
+    let _ = writeln!(
+        o,
+        "\n{:<24} {:>9} {:>9} {:>9} {:>9}",
+        "topic", "messages", "rate_hz", "first_s", "last_s"
+    );
+    let t = |x: Option<f64>| x.map_or("-".into(), |x| format!("{x:.2}"));
+    for row in &s.topics {
+        let _ = writeln!(
+            o,
+            "{:<24} {:>9} {:>9.1} {:>9} {:>9}",
+            row.topic,
+            row.messages,
+            row.rate_hz,
+            t(row.first_s),
+            t(row.last_s)
+        );
+    }
+    if let Some(w) = &s.warning {
+        let _ = writeln!(o, "\n{w}");
+    }
+    o
+}

@@ -1,0 +1,322 @@
+//! The Inspect issue on real recordings: `summary` (from the summary section, and by
+//! a scan when the file is cut short), `dump` with its filters, `diff`, and files cut
+//! short or damaged at many places: no panic, every message of every whole chunk
+//! before the damage recovered, exit codes as documented.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Output;
+use std::sync::OnceLock;
+use std::time::Duration;
+
+use common::*;
+use serde_json::Value;
+
+const LIMIT: Duration = Duration::from_secs(300);
+
+/// One Coop-EAD and one Ego-EAD recording of the paper fleet, shared by the tests.
+fn recordings() -> &'static (PathBuf, PathBuf) {
+    static R: OnceLock<(PathBuf, PathBuf)> = OnceLock::new();
+    R.get_or_init(|| {
+        // Under cargo's target/tmp: shared by the tests of this binary, left for the next.
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("inspect-recordings");
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut out = Vec::new();
+        for policy in ["coop", "ego"] {
+            let file = dir.join(format!("{policy}.mcap"));
+            let mut c = plant();
+            c.args(["run", "--quiet", "--policy", policy, "--out"])
+                .arg(&file);
+            let o = run_with_timeout(c, LIMIT);
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            out.push(file);
+        }
+        (out[0].clone(), out[1].clone())
+    })
+}
+
+fn inspect(args: &[&str], file: &Path) -> Output {
+    let mut c = plant();
+    c.arg("inspect").arg(args[0]).arg(file).args(&args[1..]);
+    run_with_timeout(c, LIMIT)
+}
+
+fn ok_stdout(o: &Output, what: &str) -> String {
+    assert!(
+        o.status.success(),
+        "{what}: {:?}\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout.clone()).unwrap()
+}
+
+fn dump_lines(file: &Path, extra: &[&str]) -> Vec<Value> {
+    let mut args = vec!["dump"];
+    args.extend_from_slice(extra);
+    let out = ok_stdout(&inspect(&args, file), "dump");
+    out.lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+        .collect()
+}
+
+#[test]
+fn summary_answers_from_the_summary_section_and_agrees_with_the_messages() {
+    let (coop, _) = recordings();
+    let text = ok_stdout(&inspect(&["summary"], coop), "summary");
+    assert!(text.contains("answered from the summary section"), "{text}");
+    assert!(text.contains("policy coop, seed 0"), "{text}");
+    assert!(text.contains("18 processes"), "{text}");
+    let s: Value =
+        serde_json::from_str(&ok_stdout(&inspect(&["summary", "--json"], coop), "json")).unwrap();
+    assert_eq!(s["complete"], true);
+    assert_eq!(s["cars"], 16);
+    assert_eq!(s["processes"], 18);
+    assert!(s["recorded_at_utc"].as_str().unwrap().ends_with('Z'));
+    assert!(
+        (s["sim_duration_s"].as_f64().unwrap() - 72.0).abs() < 0.02,
+        "{s}"
+    );
+    let topics = s["topics"].as_array().unwrap();
+    assert_eq!(topics.len(), 6 + 3 * 16);
+    let total: u64 = topics.iter().map(|t| t["messages"].as_u64().unwrap()).sum();
+    assert_eq!(s["messages"].as_u64().unwrap(), total);
+    let clock = topics.iter().find(|t| t["topic"] == "/clock").unwrap();
+    assert!(
+        (clock["rate_hz"].as_f64().unwrap() - 100.0).abs() < 0.5,
+        "{clock}"
+    );
+    assert_eq!(s["events"]["crossing"], 16);
+    assert!(s["events"]["mode_change"].as_u64().unwrap() > 16);
+
+    // The same numbers as every message read one by one, and as the metrics.
+    let lines = dump_lines(coop, &[]);
+    assert_eq!(lines.len() as u64, total);
+    let m = metrics_json(coop);
+    assert_eq!(s["radio"]["sent"], m["channel"]["sent"]);
+    assert_eq!(s["radio"]["receptions"], m["channel"]["receptions"]);
+    assert_eq!(s["radio"]["delivered"], m["channel"]["delivered"]);
+    for t in topics {
+        let n = lines.iter().filter(|l| l["topic"] == t["topic"]).count() as u64;
+        assert_eq!(n, t["messages"].as_u64().unwrap(), "{t}");
+    }
+}
+
+#[test]
+fn dump_streams_in_log_time_order_and_filters() {
+    let (coop, _) = recordings();
+    let all = dump_lines(coop, &[]);
+    let times: Vec<f64> = all.iter().map(|l| l["t_s"].as_f64().unwrap()).collect();
+    assert!(
+        times.windows(2).all(|w| w[0] <= w[1]),
+        "not in log-time order"
+    );
+    assert!(all.iter().all(|l| l["msg"].is_object()));
+
+    let bsm = dump_lines(coop, &["--topic", "/vehicle/*/bsm"]);
+    assert!(!bsm.is_empty());
+    assert!(bsm.iter().all(|l| {
+        let t = l["topic"].as_str().unwrap();
+        t.starts_with("/vehicle/") && t.ends_with("/bsm")
+    }));
+    assert_eq!(
+        bsm.len(),
+        all.iter()
+            .filter(|l| l["topic"].as_str().unwrap().ends_with("/bsm"))
+            .count()
+    );
+    let two = dump_lines(coop, &["--topic", "/rsu/spat", "--topic", "/clock"]);
+    assert!(
+        two.iter()
+            .all(|l| l["topic"] == "/rsu/spat" || l["topic"] == "/clock")
+    );
+    assert!(two.iter().any(|l| l["topic"] == "/rsu/spat"));
+
+    let car3 = dump_lines(coop, &["--car", "3", "--from", "20", "--to", "21"]);
+    assert!(car3.iter().any(|l| l["topic"] == "/vehicle/3/sensed"));
+    assert!(car3.iter().any(|l| l["topic"] == "/channel/decisions"));
+    for l in &car3 {
+        let t = l["t_s"].as_f64().unwrap();
+        assert!((20.0..=21.0).contains(&t), "{l}");
+        let topic = l["topic"].as_str().unwrap();
+        let m = &l["msg"];
+        let names_3 = ["id", "car", "sender", "receiver"]
+            .iter()
+            .any(|k| m[*k] == 3);
+        assert!(topic.starts_with("/vehicle/3/") || names_3, "{l}");
+    }
+
+    // --from after --to is the user's mistake.
+    let o = inspect(&["dump", "--from", "5", "--to", "1"], coop);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn diff_puts_two_runs_side_by_side_with_signed_changes() {
+    let (coop, ego) = recordings();
+    let mut c = plant();
+    c.args(["inspect", "diff"]).arg(ego).arg(coop);
+    let text = ok_stdout(&run_with_timeout(c, LIMIT), "diff");
+    assert!(
+        text.contains("A: ") && text.contains("(ego, seed 0)"),
+        "{text}"
+    );
+    assert!(
+        text.contains("B: ") && text.contains("(coop, seed 0)"),
+        "{text}"
+    );
+    let energy = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("fuel energy (kJ)"))
+        .unwrap();
+    assert!(
+        energy.trim_end().ends_with('%') && energy.contains(" -"),
+        "{energy}"
+    );
+    assert!(text.contains("cars through the first green"), "{text}");
+    let mut c = plant();
+    c.args(["inspect", "diff", "--json"]).arg(ego).arg(coop);
+    let j: Value =
+        serde_json::from_str(&ok_stdout(&run_with_timeout(c, LIMIT), "diff json")).unwrap();
+    assert_eq!(j["throughput_change_pct"], 50.0);
+    assert!(j["energy_change_pct"].as_f64().unwrap() <= -8.0, "{j}");
+    assert_eq!(j["a"]["policy"], "ego");
+}
+
+/// Message ids (topic, seq) in dump order.
+fn ids(lines: &[Value]) -> Vec<(String, u64)> {
+    lines
+        .iter()
+        .map(|l| {
+            (
+                l["topic"].as_str().unwrap().to_string(),
+                l["seq"].as_u64().unwrap(),
+            )
+        })
+        .collect()
+}
+
+/// The byte offset where each chunk ends and how many messages precede its end.
+fn chunk_ends(file: &Path) -> Vec<(u64, u64)> {
+    let bytes = std::fs::read(file).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let mut ends = Vec::new();
+    let mut n = 0;
+    for ci in &summary.chunk_indexes {
+        let idx = summary.read_message_indexes(&bytes, ci).unwrap();
+        n += idx.values().map(|v| v.len() as u64).sum::<u64>();
+        ends.push((ci.chunk_start_offset + ci.chunk_length, n));
+    }
+    ends
+}
+
+#[test]
+fn files_cut_short_or_damaged_give_every_whole_chunk_and_never_panic() {
+    let (coop, _) = recordings();
+    let full = ids(&dump_lines(coop, &[]));
+    let bytes = std::fs::read(coop).unwrap();
+    let ends = chunk_ends(coop);
+    let dir = tempfile::tempdir().unwrap();
+    let cut = dir.path().join("cut.mcap");
+
+    // Cut at 40 places across the file, at the first bytes, and inside the footer.
+    let len = bytes.len() as u64;
+    let mut offsets: Vec<u64> = (1..40).map(|i| len * i / 40 + i * 7).collect();
+    offsets.extend([0, 5, 8, 9, 100, 2000, len - 1, len - 20]);
+    for at in offsets {
+        std::fs::write(&cut, &bytes[..at as usize]).unwrap();
+        let o = inspect(&["dump"], &cut);
+        let code = o.status.code();
+        if at < 8 {
+            assert_eq!(code, Some(2), "cut at {at}: not MCAP");
+            assert!(String::from_utf8_lossy(&o.stderr).contains("not an MCAP recording"));
+            continue;
+        }
+        assert_eq!(
+            code,
+            Some(0),
+            "cut at {at}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let got: Vec<Value> = String::from_utf8(o.stdout)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        let got = ids(&got);
+        let whole = ends
+            .iter()
+            .filter(|(end, _)| *end <= at)
+            .map(|e| e.1)
+            .max()
+            .unwrap_or(0);
+        assert!(
+            got.len() as u64 >= whole,
+            "cut at {at}: {} of {whole}",
+            got.len()
+        );
+        assert_eq!(got[..], full[..got.len()], "cut at {at}: not a prefix");
+        if at < len - 40 {
+            let err = String::from_utf8_lossy(&o.stderr).to_string();
+            assert!(err.contains("cut short or damaged"), "cut at {at}: {err}");
+        }
+        for cmd in ["summary", "metrics"] {
+            let o = inspect(&[cmd], &cut);
+            // 2 only when the cut is before the run metadata (nothing to report on).
+            assert!(
+                matches!(o.status.code(), Some(0) | Some(2)),
+                "{cmd} cut at {at}: {:?} {}",
+                o.status,
+                String::from_utf8_lossy(&o.stderr)
+            );
+        }
+    }
+
+    // Damage: bytes overwritten at 30 pseudo-random places, one file each.
+    let mut x: u64 = 0x9e3779b97f4a7c15;
+    for _ in 0..30 {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        let at = (x % len) as usize;
+        let mut damaged = bytes.clone();
+        for (i, b) in damaged[at..(at + 16).min(bytes.len())]
+            .iter_mut()
+            .enumerate()
+        {
+            *b ^= 0x5a ^ i as u8;
+        }
+        std::fs::write(&cut, &damaged).unwrap();
+        for cmd in ["dump", "summary", "metrics"] {
+            let o = inspect(&[cmd], &cut);
+            let code = o.status.code();
+            assert!(
+                matches!(code, Some(0) | Some(1) | Some(2)),
+                "{cmd}, damage at {at}: {:?} {}",
+                o.status,
+                String::from_utf8_lossy(&o.stderr)
+            );
+            if cmd == "dump" && code == Some(0) {
+                let got: Vec<Value> = String::from_utf8(o.stdout)
+                    .unwrap()
+                    .lines()
+                    .map(|l| serde_json::from_str(l).unwrap())
+                    .collect();
+                let got = ids(&got);
+                // Never garbage: what comes out is the recording's own beginning.
+                assert_eq!(got[..], full[..got.len()], "damage at {at}");
+            }
+        }
+    }
+
+    // Not MCAP at all: exit 2 and the reason, for every command.
+    let toml = repo_root().join("fleets/paper.toml");
+    for cmd in ["summary", "dump", "metrics"] {
+        let o = inspect(&[cmd], &toml);
+        assert_eq!(o.status.code(), Some(2), "{cmd}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("not an MCAP recording"), "{cmd}: {err}");
+        assert!(err.contains("paper.toml"), "{cmd}: {err}");
+    }
+}
