@@ -61,6 +61,10 @@ enum Cmd {
         /// Print nothing while running (no progress bar).
         #[arg(long)]
         quiet: bool,
+        /// When a car or the RSU process dies: stop the run (exit 1, recording
+        /// finished), or go on with the dead car braked to a stop and its radio silent.
+        #[arg(long, value_enum, default_value_t = OnNodeFailure::Abort)]
+        on_node_failure: OnNodeFailure,
     },
     /// Ego-EAD against Coop-EAD on one fleet: two real runs, the paper's tables side
     /// by side, and the time-distance diagrams of both (PNG and SVG next to the
@@ -122,6 +126,12 @@ enum Cmd {
         #[command(subcommand)]
         what: FleetCmd,
     },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum OnNodeFailure {
+    Abort,
+    Continue,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -237,7 +247,21 @@ fn main() -> ExitCode {
             step,
             duration,
             quiet,
-        } => run(fleet, policy, faults, seed, out, step, duration, quiet),
+            on_node_failure,
+        } => run(
+            fleet,
+            policy,
+            faults,
+            seed,
+            out,
+            step,
+            duration,
+            quiet,
+            match on_node_failure {
+                OnNodeFailure::Abort => plant::run::NodeFailure::Abort,
+                OnNodeFailure::Continue => plant::run::NodeFailure::Continue,
+            },
+        ),
         Cmd::Compare {
             fleet,
             faults,
@@ -369,6 +393,7 @@ fn run(
     step: f64,
     duration: Option<f64>,
     quiet: bool,
+    on_node_failure: plant::run::NodeFailure,
 ) -> ExitCode {
     if let Err(e) = check_step(step) {
         return bad_input(e);
@@ -413,6 +438,7 @@ fn run(
         duration_s: duration,
         out,
         show_progress: !quiet,
+        on_node_failure,
     });
     match result {
         Ok(r) => {
@@ -429,6 +455,13 @@ fn run(
                         "plant: stopped by signal {sig}; the recording is complete up to there"
                     );
                     ExitCode::from(128 + sig as u8)
+                }
+                Ending::NodeFailed => {
+                    eprintln!(
+                        "plant: a process of the run died (see the node_failed event); \
+                         stopped, the recording is complete up to there"
+                    );
+                    ExitCode::from(1)
                 }
             }
         }
@@ -474,6 +507,7 @@ fn compare(
             duration_s: None,
             out,
             show_progress: !quiet,
+            on_node_failure: Default::default(),
         }) {
             Ok(r) => r,
             Err(e) => return failure(e),

@@ -79,6 +79,14 @@ pub enum EventKind {
     TripFinished,
     /// The car's controller changed mode or the reason for it (from its command);
     /// `from` is null for the first command.
+    /// A child process (`vehicle <id>` or `rsu`) died during the run; `car` is its
+    /// id, `RSU_ID` for the RSU.
+    NodeFailed {
+        process: String,
+        status: String,
+        /// What the plant does: "abort" or "continue".
+        action: String,
+    },
     ModeChange {
         from: Option<shared::msg::Mode>,
         from_reason: Option<shared::msg::ModeReason>,
@@ -98,6 +106,7 @@ impl EventKind {
             EventKind::LaneChangeDone { .. } => "lane_change_done",
             EventKind::TripFinished => "trip_finished",
             EventKind::ModeChange { .. } => "mode_change",
+            EventKind::NodeFailed { .. } => "node_failed",
         }
     }
 }

@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, anyhow, bail};
 use shared::faults::FaultPlan;
 use shared::fleet::Fleet;
-use shared::msg::{Bsm, Command, Decision, Map, Mode, ModeReason, PlanEntry, Spat, Tick};
+use shared::msg::{Bsm, Command, Decision, Map, Mode, ModeReason, PlanEntry, RSU_ID, Spat, Tick};
 use shared::transport::{self, Domain, Role, RunServices, RunSize};
 
 use crate::physics::{EventKind, PlantEvent, World};
@@ -29,7 +29,25 @@ pub enum Ending {
     Complete,
     /// SIGINT or SIGTERM: the number of the signal.
     Signalled(i32),
+    /// A child process died and the run was stopped (`NodeFailure::Abort`).
+    NodeFailed,
 }
+
+/// What the plant does when a child process dies during the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum NodeFailure {
+    /// Record it, stop the run cleanly, finish the recording; exit code 1.
+    #[default]
+    Abort,
+    /// Record it and go on: a dead car's brakes are held until it stands (the plant
+    /// drives it), the others hear its radio fall silent; a dead RSU's SPaT and plans
+    /// stop, and the cars degrade as they do when the RSU is down.
+    Continue,
+}
+
+/// Deceleration the plant holds on a car whose process died (m/s^2; the plant's
+/// bounds on deceleration and jerk apply).
+pub const HALT_DECEL_MPS2: f64 = 3.0;
 
 pub struct RunOptions {
     pub fleet: Fleet,
@@ -43,6 +61,7 @@ pub struct RunOptions {
     pub duration_s: Option<f64>,
     pub out: PathBuf,
     pub show_progress: bool,
+    pub on_node_failure: NodeFailure,
 }
 
 pub struct RunResult {
@@ -82,6 +101,22 @@ struct Children {
 }
 
 impl Children {
+    /// Children that have exited since the last call, not counting those in `gone`:
+    /// (index in `procs`, name, exit status).
+    fn newly_dead(&mut self, gone: &mut [bool]) -> Vec<(usize, String, String)> {
+        let mut out = Vec::new();
+        for (i, (name, c)) in self.procs.iter_mut().enumerate() {
+            if gone[i] {
+                continue;
+            }
+            if let Ok(Some(status)) = c.try_wait() {
+                gone[i] = true;
+                out.push((i, name.clone(), status.to_string()));
+            }
+        }
+        out
+    }
+
     fn check_alive(&mut self) -> Result<(), String> {
         for (name, c) in &mut self.procs {
             if let Ok(Some(status)) = c.try_wait() {
@@ -178,8 +213,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         domain.prefix()
     ));
     let fleet_toml = toml::to_string(fleet).context("writing the validated fleet")?;
-    std::fs::write(&fleet_path, &fleet_toml)
-        .with_context(|| format!("writing {}", fleet_path.display()))?;
+    write_private(&fleet_path, &fleet_toml)?;
 
     let faults_path = PathBuf::from(format!(
         "{}/{}faults.toml",
@@ -187,8 +221,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         domain.prefix()
     ));
     let faults_toml = toml::to_string(&opts.faults).context("writing the fault plan")?;
-    std::fs::write(&faults_path, &faults_toml)
-        .with_context(|| format!("writing {}", faults_path.display()))?;
+    write_private(&faults_path, &faults_toml)?;
 
     let node = domain.node("plant")?;
     let ids: Vec<u32> = fleet.cars.iter().map(|c| c.id).collect();
@@ -259,6 +292,8 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     services
         .wait_until_connected(Duration::from_secs(30), || children.check_alive())
         .context("starting the run")?;
+    // Every node and port exists now: no other user may read or write any of it.
+    transport::restrict_domain_permissions(&run_id);
 
     let recorder = Recorder::start(
         &opts.out,
@@ -278,6 +313,10 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     let n = ids.len();
     let slots = n + 1;
     let mut acked = vec![false; slots];
+    // Per process of `children.procs` (0 = RSU, 1 + i = vehicle slot i): exited.
+    let mut gone = vec![false; slots];
+    // Per slot (vehicle slots, then the RSU's): dead and no longer waited for.
+    let mut dead = vec![false; slots];
     let mut cmds = vec![Command::default(); n];
     let mut sensed = vec![shared::msg::Sensed::default(); n];
     let mut have_cmd = vec![false; n];
@@ -312,9 +351,12 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         recorder.record(k, Record::Tick(tick));
 
         // Wait until every child is done with tick k.
-        acked.iter_mut().for_each(|a| *a = false);
-        let mut remaining = slots;
+        for (a, d) in acked.iter_mut().zip(&dead) {
+            *a = *d;
+        }
+        let mut remaining = dead.iter().filter(|d| !**d).count();
         let waited = Instant::now();
+        let mut aborted = false;
         while remaining > 0 {
             transport::wait(&done, "done", DONE_POLL, |id| {
                 if id < slots && !acked[id] {
@@ -326,8 +368,42 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
                 break;
             }
             if remaining > 0 {
-                if let Err(why) = children.check_alive() {
-                    bail!("tick {k}: {why}");
+                for (p, process, status) in children.newly_dead(&mut gone) {
+                    let (slot, car) = if p == 0 {
+                        (n, RSU_ID)
+                    } else {
+                        (p - 1, ids[p - 1])
+                    };
+                    let action = match opts.on_node_failure {
+                        NodeFailure::Abort => "abort",
+                        NodeFailure::Continue => "continue",
+                    };
+                    eprintln!("plant: tick {k}: {process} died ({status}); {action}");
+                    recorder.record(
+                        k,
+                        Record::Event(PlantEvent {
+                            k,
+                            car,
+                            kind: EventKind::NodeFailed {
+                                process,
+                                status,
+                                action: action.into(),
+                            },
+                        }),
+                    );
+                    match opts.on_node_failure {
+                        NodeFailure::Abort => aborted = true,
+                        NodeFailure::Continue => {
+                            dead[slot] = true;
+                            if !acked[slot] {
+                                acked[slot] = true;
+                                remaining -= 1;
+                            }
+                        }
+                    }
+                }
+                if aborted {
+                    break;
                 }
                 if waited.elapsed() > DONE_TIMEOUT {
                     bail!(
@@ -337,6 +413,10 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
                     );
                 }
             }
+        }
+        if aborted {
+            ending = Ending::NodeFailed;
+            break;
         }
         let sig = signal.load(Ordering::Relaxed);
         if sig != 0 {
@@ -351,6 +431,20 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
                 have_cmd[i] = true;
             }
         })?;
+        // A dead car's actuators: the plant holds its brakes, in its lane.
+        for i in (0..n).filter(|i| dead[*i]) {
+            cmds[i] = Command {
+                k,
+                id: ids[i],
+                target_lane: world.cars[i].lane as u8,
+                mode: Mode::Halted as u8,
+                reason: ModeReason::NodeFailed as u8,
+                _pad: 0,
+                accel_mps2: -HALT_DECEL_MPS2,
+                planned_arrival_s: f64::NAN,
+            };
+            have_cmd[i] = true;
+        }
         if let Some(i) = have_cmd.iter().position(|h| !h) {
             bail!("tick {k}: vehicle {} said done without a command", ids[i]);
         }
@@ -452,6 +546,21 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         recording,
         manifest,
     })
+}
+
+/// A file in `/dev/shm` that only our user may read.
+fn write_private(path: &Path, text: &str) -> Result<()> {
+    use std::io::Write as _;
+    use std::os::unix::fs::OpenOptionsExt;
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .mode(0o600)
+        .open(path)
+        .with_context(|| format!("writing {}", path.display()))?;
+    f.write_all(text.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// The volatile facts of a run (process ids, run id), kept beside the recording so

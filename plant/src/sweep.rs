@@ -194,6 +194,7 @@ fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
         duration_s: None,
         out,
         show_progress: false,
+        on_node_failure: Default::default(),
     })
     .with_context(|| format!("run {} ({})", job.index, settings.join(" ")))?;
     if let Ending::Signalled(sig) = r.ending {

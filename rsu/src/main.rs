@@ -37,6 +37,7 @@ struct Args {
 const WINDOWS_AHEAD: usize = 8;
 
 fn main() -> Result<()> {
+    shared::transport::private_files_from_now_on();
     let args = Args::parse();
     let fleet = Fleet::from_file(&args.fleet).map_err(|e| anyhow!("{e}"))?;
     let domain = Domain::new(&args.run_id)?;

@@ -280,10 +280,12 @@ pub enum Mode {
     Acc = 8,
     /// Coop-EAD cluster leader without SPaT: braking to stop at the line.
     StopAtLine = 9,
+    /// The car's process is gone: the plant holds its brakes until it stands.
+    Halted = 10,
 }
 
 impl Mode {
-    pub const ALL: [Mode; 10] = [
+    pub const ALL: [Mode; 11] = [
         Mode::Waiting,
         Mode::EcoApproach,
         Mode::GapControl,
@@ -294,6 +296,7 @@ impl Mode {
         Mode::Extrapolating,
         Mode::Acc,
         Mode::StopAtLine,
+        Mode::Halted,
     ];
 
     pub fn from_u8(v: u8) -> Option<Mode> {
@@ -313,6 +316,7 @@ impl Mode {
             Mode::Extrapolating => "extrapolating",
             Mode::Acc => "acc",
             Mode::StopAtLine => "stop_at_line",
+            Mode::Halted => "halted",
         }
     }
 }
@@ -336,16 +340,19 @@ pub enum ModeReason {
     SpatLost = 4,
     /// The cluster plan has not been heard again for longer than its lifetime.
     PlanExpired = 5,
+    /// The car's own process died (set by the plant, which then drives the car).
+    NodeFailed = 6,
 }
 
 impl ModeReason {
-    pub const ALL: [ModeReason; 6] = [
+    pub const ALL: [ModeReason; 7] = [
         ModeReason::Nominal,
         ModeReason::NoPlan,
         ModeReason::ReferenceStale,
         ModeReason::ReferenceLost,
         ModeReason::SpatLost,
         ModeReason::PlanExpired,
+        ModeReason::NodeFailed,
     ];
 
     pub fn from_u8(v: u8) -> Option<ModeReason> {
@@ -360,6 +367,7 @@ impl ModeReason {
             ModeReason::ReferenceLost => "reference_lost",
             ModeReason::SpatLost => "spat_lost",
             ModeReason::PlanExpired => "plan_expired",
+            ModeReason::NodeFailed => "node_failed",
         }
     }
 }

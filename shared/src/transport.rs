@@ -155,6 +155,56 @@ pub fn remove_domain_files(run_id: &str) -> usize {
     remove_with_prefix(&Domain::prefix_of(run_id))
 }
 
+/// Take group and other permissions off every file and folder of the run's domain in
+/// `/dev/shm` (iceoryx2 makes its node counter world-writable and its folders
+/// group-readable). Returns how many entries were changed.
+pub fn restrict_domain_permissions(run_id: &str) -> usize {
+    use std::os::unix::fs::PermissionsExt;
+    fn tighten(path: &std::path::Path, changed: &mut usize) {
+        let Ok(meta) = std::fs::symlink_metadata(path) else {
+            return;
+        };
+        if meta.file_type().is_symlink() {
+            return;
+        }
+        let mode = meta.permissions().mode();
+        if mode & 0o077 != 0
+            && std::fs::set_permissions(path, std::fs::Permissions::from_mode(mode & 0o700)).is_ok()
+        {
+            *changed += 1;
+        }
+        if meta.is_dir()
+            && let Ok(entries) = std::fs::read_dir(path)
+        {
+            for e in entries.flatten() {
+                tighten(&e.path(), changed);
+            }
+        }
+    }
+    let prefix = Domain::prefix_of(run_id);
+    let mut changed = 0;
+    if let Ok(entries) = std::fs::read_dir(SHM_DIR) {
+        for e in entries.flatten() {
+            if e.file_name()
+                .to_str()
+                .is_some_and(|n| n.starts_with(&prefix))
+            {
+                tighten(&e.path(), &mut changed);
+            }
+        }
+    }
+    changed
+}
+
+/// Files a process creates from now on are its owner's alone (umask 077): what the
+/// RSU and vehicle processes create is shared memory and nothing a user reads.
+pub fn private_files_from_now_on() {
+    // SAFETY: umask only sets the process's file-creation mask; it cannot fail.
+    unsafe {
+        libc::umask(0o077);
+    }
+}
+
 fn remove_with_prefix(prefix: &str) -> usize {
     let Ok(entries) = std::fs::read_dir(SHM_DIR) else {
         return 0;

@@ -90,6 +90,8 @@ pub struct CoopController {
     ego: EgoController,
     leader: Option<LeaderPlan>,
     v_cruise_mps: Option<f64>,
+    /// (plan id, tick sent) of a plan entry that expired.
+    expired_plan: Option<(u32, u64)>,
 }
 
 impl CoopController {
@@ -101,6 +103,7 @@ impl CoopController {
             lane_change_s,
             leader: None,
             v_cruise_mps: None,
+            expired_plan: None,
         }
     }
 
@@ -138,7 +141,12 @@ impl CoopController {
         // A plan not heard again for its lifetime is void (the RSU went quiet, or
         // replanned without us): drive as Ego-EAD. Not once the car is committed to
         // the line: the RSU stops planning a car that can no longer stop.
-        if d_m > 0.0 && !committed && self.age_k_s(s, plan.k) > PLAN_LIFETIME_S {
+        let stale = self.age_k_s(s, plan.k) > PLAN_LIFETIME_S;
+        let expired_before = self.expired_plan == Some((plan.plan_id, plan.k));
+        if d_m > 0.0 && stale && (!committed || expired_before) {
+            // Once expired, a plan stays void (until a newer one is heard), also when
+            // the car comes close to the line on Ego-EAD.
+            self.expired_plan = Some((plan.plan_id, plan.k));
             self.leader = None;
             return self.fallback(s, inbox, None, ModeReason::PlanExpired);
         }
@@ -166,7 +174,7 @@ impl CoopController {
                     step_s: self.step_s,
                     v_lim_mps: v_lim,
                     d_m,
-                    green: Some((plan.green_start_s - s.t_s, GUARD_LATE_S)),
+                    green: self.plan_guard(s, &plan, d_m, inbox),
                 };
                 let mut mode = cmd.mode;
                 cmd.accel_mps2 = crate::safe_accel(a, &mut mode, s, &p, &ctx);
@@ -180,7 +188,7 @@ impl CoopController {
             return cmd;
         }
 
-        let mut green = Some((plan.green_start_s - s.t_s, GUARD_LATE_S));
+        let mut green = self.plan_guard(s, &plan, d_m, inbox);
         let a = match Role::from_u8(plan.role) {
             Some(Role::ClusterLeader)
                 if d_m > 0.0 && !committed && self.age_k_s(s, spat.k) > SPAT_TIMEOUT_S =>
@@ -248,6 +256,33 @@ impl CoopController {
         }
         cmd.reason = reason as u8;
         cmd
+    }
+
+    /// The stop-line guard for the plan's green window (its yellow from the SPaT).
+    fn plan_guard(
+        &self,
+        s: &Sensed,
+        plan: &PlanEntry,
+        d_m: f64,
+        inbox: &Inbox,
+    ) -> Option<(f64, f64)> {
+        let yellow_s = inbox.yellow_after(plan.green_start_s);
+        let w = shared::signal::GreenWindow {
+            index: plan.cluster,
+            start_s: plan.green_start_s,
+            end_s: plan.green_end_s,
+            yellow_s,
+        };
+        let p = &self.params;
+        let limits = Limits {
+            v_max_mps: inbox.map.map_or(f64::INFINITY, |m| m.speed_limit_mps),
+            a_max_mps2: p.a_max_mps2,
+            d_max_mps2: p.d_max_mps2,
+            jerk_max_mps3: p.jerk_max_mps3,
+        };
+        let earliest =
+            shared::arrival::earliest_time_to_arrival_smooth(d_m.max(0.0), s.speed_mps, &limits);
+        crate::stop_line_guard(s.t_s, d_m, earliest, Some(&w), GUARD_LATE_S)
     }
 
     fn age_k_s(&self, s: &Sensed, sent_k: u64) -> f64 {

@@ -120,13 +120,13 @@ impl EgoController {
             };
             cmd.planned_arrival_s = plan.target_s;
         }
-        // The green the plan aims at has not begun: stay able to stop.
-        let green = self.plan.and_then(|plan| {
-            self.windows
-                .iter()
-                .find(|w| w.contains(plan.target_s))
-                .map(|w| (w.start_s - now, 0.0))
-        });
+        // Cross only in the green the plan aims at (or its yellow, if already there).
+        let window = self
+            .plan
+            .and_then(|plan| self.windows.iter().find(|w| w.contains(plan.target_s)));
+        let earliest =
+            shared::arrival::earliest_time_to_arrival_smooth(d_m.max(0.0), s.speed_mps, &limits);
+        let green = crate::stop_line_guard(now, d_m, earliest, window, 0.0);
         let ctx = SafetyContext {
             gap: GapPolicy::ego(self.headway_s),
             step_s: self.step_s,

@@ -69,6 +69,22 @@ impl Inbox {
             .min_by(|a, b| a.x_m.total_cmp(&b.x_m))
     }
 
+    /// Length of the yellow after the green that starts at `green_start_s`, by the
+    /// last SPaT (0 if it does not announce that green).
+    pub fn yellow_after(&self, green_start_s: f64) -> f64 {
+        let Some(spat) = &self.spat else { return 0.0 };
+        let ev = &spat.events;
+        ev.iter()
+            .enumerate()
+            .find(|(_, e)| {
+                PhaseState::from_code(e.state) == Some(PhaseState::Green)
+                    && (e.start_s - green_start_s).abs() < 1e-6
+            })
+            .and_then(|(i, _)| ev.get(i + 1))
+            .filter(|n| PhaseState::from_code(n.state) == Some(PhaseState::Yellow))
+            .map_or(0.0, |n| n.min_end_s - n.start_s)
+    }
+
     /// Green windows the last SPaT announces, earliest first, into `out` (cleared).
     pub fn green_windows(&self, out: &mut Vec<GreenWindow>) {
         out.clear();

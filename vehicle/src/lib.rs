@@ -46,7 +46,13 @@ pub fn speed_limit_cap(
 /// `late_s`: how long after green starts the car may reach the line at the earliest
 /// (the actuator follows the cap with a delay; a string leader aims a little late so
 /// that a noisy reference cannot pull it over the line early).
-pub fn stop_line_cap(d_m: f64, v_mps: f64, t_to_green_s: f64, late_s: f64) -> Option<f64> {
+pub fn stop_line_cap(
+    d_m: f64,
+    v_mps: f64,
+    t_to_green_s: f64,
+    late_s: f64,
+    reaction: Reaction,
+) -> Option<f64> {
     /// Deceleration of the guard's braking curve (m/s^2).
     const GUARD_DECEL_MPS2: f64 = 1.5;
     const STOP_MARGIN_M: f64 = 1.0;
@@ -55,11 +61,65 @@ pub fn stop_line_cap(d_m: f64, v_mps: f64, t_to_green_s: f64, late_s: f64) -> Op
     if d_m <= 0.0 || t_to_green_s <= 0.0 {
         return None;
     }
-    let can_stop = (2.0 * GUARD_DECEL_MPS2 * (d_m - STOP_MARGIN_M).max(0.0)).sqrt();
+    // Braking does not start at once: the actuator delay, then the acceleration falls
+    // at the jerk bound from where it is to the guard's deceleration.
+    let a_now = reaction.accel_mps2.max(0.0);
+    let t_react = reaction.delay_s + (a_now + GUARD_DECEL_MPS2) / reaction.jerk_mps3;
+    let d_eff = d_m - STOP_MARGIN_M - (v_mps + 0.5 * a_now * t_react) * t_react;
+    let can_stop = (2.0 * GUARD_DECEL_MPS2 * d_eff.max(0.0)).sqrt();
     // Aim a little after the green starts: the actuator follows the cap with a delay.
     let on_time = d_m / (t_to_green_s + late_s);
     let v_cap = can_stop.max(on_time);
     (v_mps > v_cap - 1.0).then_some(K_GUARD * (v_cap - v_mps))
+}
+
+/// How fast a car's braking can begin: its actuator delay, its jerk bound, and the
+/// acceleration it has now.
+#[derive(Debug, Clone, Copy)]
+pub struct Reaction {
+    pub delay_s: f64,
+    pub jerk_mps3: f64,
+    pub accel_mps2: f64,
+}
+
+impl Reaction {
+    /// No delay and an instant change of acceleration.
+    pub const INSTANT: Reaction = Reaction {
+        delay_s: 0.0,
+        jerk_mps3: f64::INFINITY,
+        accel_mps2: 0.0,
+    };
+}
+
+/// The stop-line guard's input (`SafetyContext::green`) for a car that aims at
+/// `window`: before its green, stay able to stop (it may reach the line `late_s` after
+/// the green starts at the earliest); once it has begun, go if the car can still reach
+/// the line before the yellow ends (`earliest_s`: its earliest time to the line),
+/// else stop at the line. With no window known for it (no green in the SPaT it has,
+/// or none it can make) a car stops at the line too: it never crosses on a green it
+/// does not know.
+pub fn stop_line_guard(
+    now_s: f64,
+    d_m: f64,
+    earliest_s: f64,
+    window: Option<&shared::signal::GreenWindow>,
+    late_s: f64,
+) -> Option<(f64, f64)> {
+    /// Margin (s) before the end of yellow a car must reach the line by.
+    const YELLOW_MARGIN_S: f64 = 0.5;
+    if d_m <= 0.0 {
+        return None;
+    }
+    let Some(w) = window else {
+        return Some((f64::INFINITY, 0.0));
+    };
+    if now_s < w.start_s {
+        Some((w.start_s - now_s, late_s))
+    } else if now_s + earliest_s <= w.end_s + w.yellow_s - YELLOW_MARGIN_S {
+        None
+    } else {
+        Some((f64::INFINITY, 0.0))
+    }
 }
 
 /// What the safety layers need to know besides the car's own sensing.
@@ -97,7 +157,17 @@ pub fn safe_accel(
         *mode = shared::msg::Mode::GapControl as u8;
     }
     if let Some((t_to_green_s, late_s)) = ctx.green
-        && let Some(cap) = stop_line_cap(ctx.d_m, s.speed_mps, t_to_green_s, late_s)
+        && let Some(cap) = stop_line_cap(
+            ctx.d_m,
+            s.speed_mps,
+            t_to_green_s,
+            late_s,
+            Reaction {
+                delay_s: p.actuator_delay_s,
+                jerk_mps3: p.jerk_max_mps3,
+                accel_mps2: s.accel_mps2,
+            },
+        )
         && cap < a
     {
         a = cap;
@@ -139,21 +209,66 @@ pub fn bsm_of(s: &Sensed, p: &VehicleParams, msg_cnt: u32, planned_arrival_s: f6
 #[cfg(test)]
 mod tests {
     use super::*;
+    use shared::signal::GreenWindow;
+
+    #[test]
+    fn the_guard_lets_a_car_cross_only_on_a_green_it_knows() {
+        let w = GreenWindow {
+            index: 1,
+            start_s: 64.0,
+            end_s: 72.0,
+            yellow_s: 2.0,
+        };
+        let stop = Some((f64::INFINITY, 0.0));
+        // Before green: stay able to stop, aiming a little late.
+        assert_eq!(
+            stop_line_guard(60.0, 40.0, 3.0, Some(&w), 0.05),
+            Some((4.0, 0.05))
+        );
+        // During green, able to reach the line in time: go.
+        assert_eq!(stop_line_guard(70.0, 40.0, 3.0, Some(&w), 0.05), None);
+        // During green, but it could not reach the line before the yellow ends.
+        assert_eq!(stop_line_guard(71.0, 40.0, 3.0, Some(&w), 0.05), stop);
+        // Green over, it still clears the line in the yellow.
+        assert_eq!(stop_line_guard(72.5, 5.0, 0.5, Some(&w), 0.05), None);
+        // Green over, too far: stop at the line.
+        assert_eq!(stop_line_guard(72.5, 40.0, 3.0, Some(&w), 0.05), stop);
+        // No green known: stop at the line; past the line: nothing to guard.
+        assert_eq!(stop_line_guard(10.0, 40.0, 3.0, None, 0.05), stop);
+        assert_eq!(stop_line_guard(10.0, -1.0, 3.0, None, 0.05), None);
+    }
     #[test]
     fn stop_line_guard_bites_only_when_early_and_close() {
         // On time: 100 m at 10 m/s, green in 10 s (at most no acceleration).
-        assert!(stop_line_cap(100.0, 10.0, 10.0, 0.05).is_none_or(|c| c >= -0.11));
+        assert!(
+            stop_line_cap(100.0, 10.0, 10.0, 0.05, Reaction::INSTANT).is_none_or(|c| c >= -0.11)
+        );
         // Early but far: it could still stop.
-        assert_eq!(stop_line_cap(200.0, 10.0, 40.0, 0.05), None);
+        assert_eq!(
+            stop_line_cap(200.0, 10.0, 40.0, 0.05, Reaction::INSTANT),
+            None
+        );
         // Early and close: slow down towards a stop short of the line.
-        let cap = stop_line_cap(30.0, 10.0, 20.0, 0.05).unwrap();
+        let cap = stop_line_cap(30.0, 10.0, 20.0, 0.05, Reaction::INSTANT).unwrap();
         let v_cap = (2.0f64 * 1.5 * 29.0).sqrt().max(30.0 / 20.05);
         assert!((cap - 2.0 * (v_cap - 10.0)).abs() < 1e-9, "{cap}");
         assert!(cap < 0.0);
         // Creeping up to the line before green: no acceleration past the curve.
-        let creep = stop_line_cap(1.2, 1.0, 4.0, 0.05).unwrap();
+        let creep = stop_line_cap(1.2, 1.0, 4.0, 0.05, Reaction::INSTANT).unwrap();
         assert!(creep < 0.0, "{creep}");
+        // Moving off with +1.5 m/s^2 and a jerk bound, it must begin braking earlier.
+        let eager = Reaction {
+            delay_s: 0.05,
+            jerk_mps3: 2.0,
+            accel_mps2: 1.5,
+        };
+        let late = stop_line_cap(15.0, 5.0, f64::INFINITY, 0.0, eager).unwrap();
+        assert!(stop_line_cap(15.0, 5.0, f64::INFINITY, 0.0, Reaction::INSTANT).is_none());
+        assert!(late < 0.0, "{late}");
         // Green already on: nothing to guard.
-        assert_eq!(stop_line_cap(30.0, 10.0, 0.0, 0.05), None);
+        assert_eq!(
+            stop_line_cap(30.0, 10.0, 0.0, 0.05, Reaction::INSTANT),
+            None
+        );
     }
 }

@@ -41,6 +41,7 @@ struct Args {
 }
 
 fn main() -> Result<()> {
+    shared::transport::private_files_from_now_on();
     let args = Args::parse();
     let fleet = Fleet::from_file(&args.fleet).map_err(|e| anyhow!("{e}"))?;
     let car = fleet

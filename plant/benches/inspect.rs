@@ -1,0 +1,238 @@
+//! `cargo bench -p plant --bench inspect`: how `plant inspect` copes with a large
+//! recording. It writes a recording of about `V2X_BENCH_GB` GB (default 1) with the
+//! plant's own recorder (64 cars: sensed and command at 100 Hz, BSM at 10 Hz, SPaT,
+//! channel decisions, as a run writes them, with values that vary like a run's), then
+//! runs the release `plant inspect summary`, `dump` (to /dev/null) and `metrics` on
+//! it as child processes and reports for each the wall time, the throughput in MB of
+//! recording per second and the peak resident memory (from `wait4`).
+//!
+//! Method and results: BENCHMARKS.md.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Instant;
+
+use plant::fleetgen::{GenOptions, generate};
+use plant::record::{Record, Recorder, RunInfo};
+use shared::msg::{Bsm, Command as Cmd, Decision, MsgClass, Sensed, Spat, Tick};
+
+const CARS: usize = 64;
+const STEP_S: f64 = 0.01;
+
+fn write_recording(path: &Path, target_bytes: u64) -> (u64, f64) {
+    let fleet = generate(&GenOptions {
+        cars: CARS,
+        lanes: 4,
+        seed: 7,
+        red_s: 30.0,
+        green_s: 15.0,
+        yellow_s: 3.0,
+    })
+    .expect("a generated fleet");
+    let ids: Vec<u32> = fleet.cars.iter().map(|c| c.id).collect();
+    let rec = Recorder::start(
+        path,
+        RunInfo {
+            fleet_toml: toml::to_string(&fleet).unwrap(),
+            fleet_source: "bench: generated 64 cars".into(),
+            policy: "coop".into(),
+            seed: 0,
+            step_s: STEP_S,
+            faults_toml: String::new(),
+            faults_source: "ideal channel".into(),
+            car_ids: ids.clone(),
+        },
+    )
+    .expect("recorder");
+    let start = Instant::now();
+    let mut k: u64 = 0;
+    let mut x: Vec<f64> = fleet.cars.iter().map(|c| -c.distance_m).collect();
+    let mut v: Vec<f64> = fleet.cars.iter().map(|c| c.speed_mps).collect();
+    loop {
+        let t_s = k as f64 * STEP_S;
+        rec.record(
+            k,
+            Record::Tick(Tick {
+                k,
+                t_s,
+                stop: 0,
+                _pad: [0; 7],
+            }),
+        );
+        for (i, &id) in ids.iter().enumerate() {
+            // A gentle, car-specific speed oscillation: numbers like a run's.
+            let a = 0.8 * ((t_s * 0.3 + i as f64).sin());
+            v[i] = (v[i] + a * STEP_S).clamp(0.0, 17.88);
+            x[i] += v[i] * STEP_S;
+            let s = Sensed {
+                k,
+                t_s,
+                id,
+                lane: (i % 4) as u8,
+                has_lead: (i % 8 != 0) as u8,
+                x_front_m: x[i],
+                speed_mps: v[i],
+                accel_mps2: a,
+                gap_m: if i % 8 != 0 {
+                    5.0 + a.abs() * 3.0
+                } else {
+                    f64::NAN
+                },
+                rel_speed_mps: if i % 8 != 0 { a * 0.1 } else { f64::NAN },
+                lead_accel_mps2: if i % 8 != 0 { a * 0.9 } else { f64::NAN },
+                ..Sensed::default()
+            };
+            rec.record(k, Record::Sensed(i, s));
+            rec.record(
+                k,
+                Record::Command(
+                    i,
+                    Cmd {
+                        k,
+                        id,
+                        target_lane: s.lane,
+                        mode: 6,
+                        accel_mps2: a * 1.01,
+                        planned_arrival_s: 30.0 + i as f64,
+                        ..Cmd::default()
+                    },
+                ),
+            );
+            if k % 10 == (i as u64 % 10) {
+                rec.record(
+                    k,
+                    Record::Bsm(
+                        i,
+                        Bsm {
+                            k,
+                            id,
+                            msg_cnt: (k / 10) as u32,
+                            lane: s.lane,
+                            x_m: x[i] - 1.0,
+                            speed_mps: v[i],
+                            accel_mps2: a,
+                            length_m: 5.0,
+                            width_m: 1.8,
+                            planned_arrival_s: 30.0 + i as f64,
+                            ..Bsm::default()
+                        },
+                    ),
+                );
+                // Its receptions by a few neighbours.
+                for r in 1..=4u32 {
+                    rec.record(
+                        k,
+                        Record::Decision(Decision {
+                            sent_k: k,
+                            sender: id,
+                            receiver: ids[(i + r as usize) % CARS],
+                            seq: (k / 10) as u32,
+                            class: MsgClass::Bsm as u8,
+                            delivered: 1,
+                            latency_ticks: 1,
+                            distance_m: 10.0 * r as f64,
+                            ..Decision::default()
+                        }),
+                    );
+                }
+            }
+        }
+        if k.is_multiple_of(10) {
+            rec.record(
+                k,
+                Record::Spat(Spat {
+                    k,
+                    msg_cnt: (k / 10) as u32,
+                    t_s,
+                    ..Spat::default()
+                }),
+            );
+            // The file grows in whole chunks; look at it now and then.
+            if k.is_multiple_of(10_000) && std::fs::metadata(path).map_or(0, |m| m.len()) >= target_bytes {
+                break;
+            }
+        }
+        k += 1;
+    }
+    rec.finish().expect("finished recording");
+    let bytes = std::fs::metadata(path).unwrap().len();
+    println!(
+        "wrote {} ({:.2} GB, {:.0} s of sim time, {CARS} cars) in {:.1} s",
+        path.display(),
+        bytes as f64 / 1e9,
+        k as f64 * STEP_S,
+        start.elapsed().as_secs_f64()
+    );
+    (bytes, k as f64 * STEP_S)
+}
+
+/// Run `plant args...` with stdout to /dev/null; wall seconds and peak RSS (MB).
+fn measure(plant: &Path, args: &[&str]) -> (f64, f64, i32) {
+    let start = Instant::now();
+    // Reaped by wait4 below, which also gives its peak memory.
+    #[allow(clippy::zombie_processes)]
+    let child = Command::new(plant)
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn plant");
+    let mut status = 0;
+    // SAFETY: rusage is plain data; wait4 fills it for our own child.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    let pid = child.id() as libc::pid_t;
+    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
+    assert_eq!(r, pid, "wait4");
+    let wall = start.elapsed().as_secs_f64();
+    (
+        wall,
+        usage.ru_maxrss as f64 / 1024.0,
+        libc::WEXITSTATUS(status),
+    )
+}
+
+fn main() {
+    // `cargo bench` passes `--bench`; nothing else is taken from the command line.
+    let gb: f64 = std::env::var("V2X_BENCH_GB")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1.0);
+    let plant = PathBuf::from(env!("CARGO_BIN_EXE_plant"));
+    let dir = std::env::var_os("V2X_BENCH_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| std::env::temp_dir().join("v2x-bench-inspect"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("large.mcap");
+    let (bytes, sim_s) = write_recording(&file, (gb * 1e9) as u64);
+    let f = file.to_str().unwrap();
+    let mb = bytes as f64 / 1e6;
+    println!(
+        "\n{:<34} {:>9} {:>10} {:>13}",
+        "command", "wall_s", "MB/s", "peak_RSS_MB"
+    );
+    for (name, args) in [
+        ("inspect summary", vec!["inspect", "summary", f]),
+        (
+            "inspect dump (all, to /dev/null)",
+            vec!["inspect", "dump", f],
+        ),
+        (
+            "inspect dump --topic '/rsu/*'",
+            vec!["inspect", "dump", f, "--topic", "/rsu/*"],
+        ),
+        ("inspect metrics", vec!["inspect", "metrics", f]),
+    ] {
+        let (wall, rss, code) = measure(&plant, &args);
+        assert_eq!(code, 0, "{name} failed");
+        println!(
+            "{name:<34} {wall:>9.3} {:>10.0} {rss:>13.1}",
+            if name == "inspect summary" {
+                f64::NAN
+            } else {
+                mb / wall
+            }
+        );
+    }
+    println!("\nrecording: {mb:.0} MB, {sim_s:.0} s sim, {CARS} cars; removed afterwards");
+    let _ = std::fs::remove_file(&file);
+}

@@ -1,0 +1,316 @@
+//! The Reliability issue on real processes: a car process killed mid-run (abort and
+//! continue), two runs at once (isolated, and equal to the same runs one after the
+//! other), and the permissions of our shared-memory files.
+
+mod common;
+
+use std::os::unix::fs::PermissionsExt;
+use std::path::Path;
+use std::process::{Child, Stdio};
+use std::time::{Duration, Instant};
+
+use common::*;
+use serde_json::Value;
+
+const LIMIT: Duration = Duration::from_secs(300);
+
+/// The pid of the child of `parent` whose command line has `--id <id>`.
+fn vehicle_pid(parent: u32, id: u32) -> Option<u32> {
+    child_pid(parent, |args| {
+        args.windows(2)
+            .any(|w| w[0] == b"--id" && w[1] == id.to_string().as_bytes())
+    })
+}
+
+/// The pid of the child of `parent` whose arguments satisfy `want`.
+fn child_pid(parent: u32, want: impl Fn(&[&[u8]]) -> bool) -> Option<u32> {
+    for e in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Some(pid) = e.file_name().to_str().and_then(|n| n.parse::<u32>().ok()) else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+            continue;
+        };
+        // Fields after the command name in parentheses: state, ppid, ...
+        let ppid = stat
+            .rsplit_once(") ")
+            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
+            .and_then(|p| p.parse::<u32>().ok());
+        if ppid != Some(parent) {
+            continue;
+        }
+        let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+        let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
+        if want(&args) {
+            return Some(pid);
+        }
+    }
+    None
+}
+
+fn spawn_plant(args: &[&str], out: &Path) -> Child {
+    let mut c = plant();
+    c.args(args)
+        .arg("--quiet")
+        .arg("--out")
+        .arg(out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    c.spawn().unwrap()
+}
+
+/// Kill car 5 once the run is well into its approach (sim time past 10 s).
+fn kill_car_mid_run(child: &Child, car: u32) {
+    let start = Instant::now();
+    let pid = loop {
+        if let Some(p) = vehicle_pid(child.id(), car) {
+            break p;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "no vehicle {car}"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    std::thread::sleep(Duration::from_millis(600));
+    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+}
+
+fn wait_out(child: Child) -> std::process::Output {
+    let start = Instant::now();
+    let mut child = child;
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            return child.wait_with_output().unwrap();
+        }
+        assert!(start.elapsed() < LIMIT, "plant did not end");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn events(file: &Path) -> Vec<Value> {
+    let mut c = plant();
+    c.args(["inspect", "dump", "--topic", "/plant/events"])
+        .arg(file);
+    let o = run_with_timeout(c, LIMIT);
+    assert!(o.status.success());
+    String::from_utf8(o.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str::<Value>(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn a_killed_car_stops_the_run_cleanly_or_is_braked_to_a_stop() {
+    let dir = tempfile::tempdir().unwrap();
+
+    // Abort (the default): exit 1, a finished recording with the event, nothing left.
+    let out = dir.path().join("abort.mcap");
+    let child = spawn_plant(&["run"], &out);
+    let plant_pid = child.id();
+    kill_car_mid_run(&child, 5);
+    let o = wait_out(child);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("vehicle 5 died"), "{err}");
+    let mut c = plant();
+    c.args(["inspect", "summary", "--json"]).arg(&out);
+    let s: Value = serde_json::from_slice(&run_with_timeout(c, LIMIT).stdout).unwrap();
+    assert_eq!(s["complete"], true, "{s}");
+    assert_eq!(s["events"]["node_failed"], 1, "{s}");
+    let failed: Vec<Value> = events(&out)
+        .into_iter()
+        .filter(|e| e["msg"]["kind"] == "node_failed")
+        .collect();
+    assert_eq!(failed.len(), 1);
+    assert_eq!(failed[0]["msg"]["car"], 5);
+    assert_eq!(failed[0]["msg"]["action"], "abort");
+    for p in manifest(&out)["processes"].as_array().unwrap() {
+        assert!(!process_alive(p["pid"].as_u64().unwrap() as u32), "{p}");
+    }
+    assert!(shm_entries_of(plant_pid).is_empty());
+
+    // Continue: the plant brakes car 5 to a stop in its lane, the others drive on.
+    let out = dir.path().join("continue.mcap");
+    let child = spawn_plant(
+        &["run", "--on-node-failure", "continue", "--duration", "50"],
+        &out,
+    );
+    let plant_pid = child.id();
+    kill_car_mid_run(&child, 5);
+    let o = wait_out(child);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let ev = events(&out);
+    let failed = ev
+        .iter()
+        .find(|e| e["msg"]["kind"] == "node_failed")
+        .expect("the failure is recorded");
+    assert_eq!(failed["msg"]["car"], 5);
+    assert_eq!(failed["msg"]["action"], "continue");
+    let t_fail = failed["t_s"].as_f64().unwrap();
+    let halted = ev
+        .iter()
+        .find(|e| {
+            e["msg"]["kind"] == "mode_change" && e["msg"]["car"] == 5 && e["msg"]["to"] == "halted"
+        })
+        .expect("car 5 halted");
+    assert_eq!(halted["msg"]["reason"], "node_failed");
+    // Detected within the plant's 100 ms poll (plus a tick).
+    assert!(
+        halted["t_s"].as_f64().unwrap() - t_fail <= 0.11,
+        "{halted} {failed}"
+    );
+    let m = metrics_json(&out);
+    assert_eq!(m["totals"]["collisions"], 0, "{}", m["totals"]);
+    let mut c = plant();
+    c.args([
+        "inspect",
+        "dump",
+        "--topic",
+        "/vehicle/5/sensed",
+        "--from",
+        "45",
+    ])
+    .arg(&out);
+    let o = run_with_timeout(c, LIMIT);
+    let last: Value =
+        serde_json::from_str(String::from_utf8(o.stdout).unwrap().lines().last().unwrap()).unwrap();
+    assert_eq!(last["msg"]["speed_mps"], 0.0, "{last}");
+    // Its radio fell silent: no BSM of car 5 after the failure.
+    let mut c = plant();
+    c.args(["inspect", "dump", "--topic", "/vehicle/5/bsm"])
+        .arg("--from")
+        .arg(format!("{}", t_fail + 0.2))
+        .arg(&out);
+    let o = run_with_timeout(c, LIMIT);
+    assert!(
+        o.stdout.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    assert!(shm_entries_of(plant_pid).is_empty());
+}
+
+#[test]
+fn a_killed_rsu_is_recorded_and_the_cars_fall_back_safely() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rsu.mcap");
+    let child = spawn_plant(
+        &["run", "--on-node-failure", "continue", "--duration", "100"],
+        &out,
+    );
+    let start = Instant::now();
+    let pid = loop {
+        if let Some(p) = child_pid(child.id(), |a| {
+            a.first().is_some_and(|a0| a0.ends_with(b"/rsu"))
+        }) {
+            break p;
+        }
+        assert!(start.elapsed() < Duration::from_secs(30), "no rsu");
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    std::thread::sleep(Duration::from_millis(400));
+    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+    let o = wait_out(child);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let ev = events(&out);
+    let failed = ev
+        .iter()
+        .find(|e| e["msg"]["kind"] == "node_failed")
+        .expect("the failure is recorded");
+    assert_eq!(failed["msg"]["process"], "rsu");
+    // SPaT stops: the cluster leader brakes for the line 2 s later.
+    assert!(
+        ev.iter()
+            .any(|e| e["msg"]["kind"] == "mode_change" && e["msg"]["reason"] == "spat_lost"),
+        "no car noticed the SPaT stop"
+    );
+    let m = metrics_json(&out);
+    assert_eq!(m["totals"]["collisions"], 0, "{}", m["totals"]);
+    assert_eq!(m["totals"]["red_light_violations"], 0, "{}", m["totals"]);
+}
+
+/// Our files in /dev/shm of the run launched by `pid`, with their modes.
+fn shm_modes(pid: u32) -> Vec<(String, u32)> {
+    fn walk(p: &Path, out: &mut Vec<(String, u32)>) {
+        let Ok(meta) = std::fs::symlink_metadata(p) else {
+            return;
+        };
+        out.push((p.display().to_string(), meta.permissions().mode()));
+        if meta.is_dir()
+            && let Ok(rd) = std::fs::read_dir(p)
+        {
+            for e in rd.flatten() {
+                walk(&e.path(), out);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for name in shm_entries_of(pid) {
+        walk(&Path::new("/dev/shm").join(name), &mut out);
+    }
+    out
+}
+
+#[test]
+fn two_runs_at_once_are_isolated_and_equal_to_the_same_runs_one_after_the_other() {
+    let dir = tempfile::tempdir().unwrap();
+    let faults = repo_root().join("fleets/faults/lossy.toml");
+    let faults = faults.to_str().unwrap();
+    let args = |seed: &'static str| vec!["run", "--faults", faults, "--seed", seed];
+    let mut alone = Vec::new();
+    for seed in ["1", "2"] {
+        let out = dir.path().join(format!("alone-{seed}.mcap"));
+        let o = wait_out(spawn_plant(&args(seed), &out));
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        alone.push(std::fs::read(&out).unwrap());
+    }
+    assert_ne!(alone[0], alone[1], "different seeds, different recordings");
+
+    let outs = [
+        dir.path().join("both-1.mcap"),
+        dir.path().join("both-2.mcap"),
+    ];
+    let a = spawn_plant(&args("1"), &outs[0]);
+    let b = spawn_plant(&args("2"), &outs[1]);
+    // While both run: each has its own files, none readable or writable by others.
+    std::thread::sleep(Duration::from_millis(1500));
+    let (ma, mb) = (shm_modes(a.id()), shm_modes(b.id()));
+    assert!(
+        !ma.is_empty() && !mb.is_empty(),
+        "both runs have their domain"
+    );
+    for (path, mode) in ma.iter().chain(&mb) {
+        assert_eq!(mode & 0o077, 0, "{path} has mode {mode:o}");
+    }
+    let names_a: Vec<&String> = ma.iter().map(|m| &m.0).collect();
+    assert!(
+        mb.iter().all(|m| !names_a.contains(&&m.0)),
+        "the runs share a file"
+    );
+    for (child, out) in [(a, &outs[0]), (b, &outs[1])] {
+        let pid = child.id();
+        let o = wait_out(child);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(shm_entries_of(pid).is_empty());
+        let _ = out;
+    }
+    for (i, out) in outs.iter().enumerate() {
+        assert!(
+            std::fs::read(out).unwrap() == alone[i],
+            "run {} at once differs from alone",
+            i + 1
+        );
+    }
+}
