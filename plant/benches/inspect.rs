@@ -166,29 +166,35 @@ fn write_recording(path: &Path, target_bytes: u64) -> (u64, f64) {
     (bytes, k as f64 * STEP_S)
 }
 
-/// Run `plant args...` with stdout to /dev/null; wall seconds and peak RSS (MB).
+/// Run `plant args...` with stdout to /dev/null; wall seconds, peak RSS (MB) and the
+/// exit code. The peak is the child's own `VmHWM` (reset by exec, unlike `ru_maxrss`
+/// of a child, which counts the parent's pages it started with), polled every 2 ms.
 fn measure(plant: &Path, args: &[&str]) -> (f64, f64, i32) {
     let start = Instant::now();
-    // Reaped by wait4 below, which also gives its peak memory.
-    #[allow(clippy::zombie_processes)]
-    let child = Command::new(plant)
+    let mut child = Command::new(plant)
         .args(args)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .expect("spawn plant");
-    let mut status = 0;
-    // SAFETY: rusage is plain data; wait4 fills it for our own child.
-    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-    let pid = child.id() as libc::pid_t;
-    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
-    assert_eq!(r, pid, "wait4");
+    let status_file = format!("/proc/{}/status", child.id());
+    let mut peak_kb = 0u64;
+    let status = loop {
+        if let Ok(text) = std::fs::read_to_string(&status_file)
+            && let Some(kb) = text
+                .lines()
+                .find_map(|l| l.strip_prefix("VmHWM:"))
+                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+        {
+            peak_kb = peak_kb.max(kb);
+        }
+        if let Some(s) = child.try_wait().expect("wait") {
+            break s;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    };
     let wall = start.elapsed().as_secs_f64();
-    (
-        wall,
-        usage.ru_maxrss as f64 / 1024.0,
-        libc::WEXITSTATUS(status),
-    )
+    (wall, peak_kb as f64 / 1024.0, status.code().unwrap_or(-1))
 }
 
 fn main() {

@@ -112,13 +112,15 @@ pub fn dump(path: &Path, filter: &Filter, out: &mut impl Write) -> Result<DumpSt
     let mut order = 0u64;
     let mut written = 0u64;
     let mut late = 0u64;
-    let mut emit = |h: Held, out: &mut dyn Write| -> std::io::Result<()> {
-        if h.log_time < last_written {
+    let mut topics: std::collections::HashMap<u16, String> = std::collections::HashMap::new();
+    let mut scratch: Vec<u8> = Vec::new();
+    let mut emit = |log_time: u64, line: &[u8], out: &mut dyn Write| -> std::io::Result<()> {
+        if log_time < last_written {
             late += 1;
         }
-        last_written = last_written.max(h.log_time);
+        last_written = last_written.max(log_time);
         written += 1;
-        out.write_all(&h.line)
+        out.write_all(line)
     };
     let ending = reader::for_each(path, |item| {
         let Item::Message(msg) = item else {
@@ -129,38 +131,52 @@ pub fn dump(path: &Path, filter: &Filter, out: &mut impl Write) -> Result<DumpSt
             // In log-time order, nothing later can still fall inside the range.
             return Ok(false);
         }
+        let in_order = t >= newest;
         newest = newest.max(t);
         let topic = msg.channel.topic.as_str();
         let in_range = from_ns.is_none_or(|f| t >= f) && to_ns.is_none_or(|to| t <= to);
         if in_range && filter.topic_ok(topic) && filter.car_ok(topic, &msg.data) {
-            let mut line = Vec::with_capacity(msg.data.len() + topic.len() + 64);
+            let quoted = topics
+                .entry(msg.channel.id)
+                .or_insert_with(|| serde_json::to_string(topic).unwrap_or_default());
+            let mut line = if in_order && held.is_empty() {
+                // The common case, a file in order: no need to hold anything back.
+                std::mem::take(&mut scratch)
+            } else {
+                Vec::with_capacity(msg.data.len() + topic.len() + 64)
+            };
+            line.clear();
             write!(
                 line,
-                "{{\"t_s\":{},\"topic\":{},\"seq\":{},\"msg\":",
+                "{{\"t_s\":{},\"topic\":{quoted},\"seq\":{},\"msg\":",
                 t as f64 * 1e-9,
-                serde_json::to_string(topic)?,
                 msg.sequence
             )?;
             line.extend_from_slice(&msg.data);
             line.extend_from_slice(b"}\n");
-            held.push(Held {
-                log_time: t,
-                order,
-                line,
-            });
-            order += 1;
+            if in_order && held.is_empty() {
+                emit(t, &line, out)?;
+                scratch = line;
+            } else {
+                held.push(Held {
+                    log_time: t,
+                    order,
+                    line,
+                });
+                order += 1;
+            }
         }
         while held
             .peek()
             .is_some_and(|h| h.log_time.saturating_add(REORDER_NS) < newest)
         {
             let h = held.pop().expect("peeked");
-            emit(h, out)?;
+            emit(h.log_time, &h.line, out)?;
         }
         Ok(true)
     })?;
     while let Some(h) = held.pop() {
-        emit(h, out)?;
+        emit(h.log_time, &h.line, out)?;
     }
     out.flush()?;
     Ok(DumpStats {

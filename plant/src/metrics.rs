@@ -262,8 +262,10 @@ impl Pass {
         let step_s = *step_s;
         *last_ns = (*last_ns).max(msg.log_time);
         let topic = msg.channel.topic.as_str();
-        let v: Value = serde_json::from_slice(&msg.data)
-            .with_context(|| format!("decoding a message on {topic}"))?;
+        let decode = || -> Result<Value> {
+            serde_json::from_slice(&msg.data)
+                .with_context(|| format!("decoding a message on {topic}"))
+        };
         if let Some(rest) = topic.strip_prefix("/vehicle/") {
             let Some((id, kind)) = rest.split_once('/') else {
                 return Ok(());
@@ -272,7 +274,15 @@ impl Pass {
                 return Ok(());
             };
             match kind {
-                "sensed" => sensed(&mut acc[i], &v, &fleet.cars[i].params, &classes[i], step_s),
+                "sensed" => {
+                    if acc[i].finished {
+                        return Ok(());
+                    }
+                    // Most of a recording: read only the fields used, into a struct.
+                    let v: SensedFields = serde_json::from_slice(&msg.data)
+                        .with_context(|| format!("decoding a message on {topic}"))?;
+                    sensed(&mut acc[i], &v, &fleet.cars[i].params, &classes[i], step_s)
+                }
                 "bsm" => *sent += 1,
                 _ => {}
             }
@@ -281,6 +291,7 @@ impl Pass {
         match topic {
             topic::SPAT | topic::MAP => *sent += 1,
             topic::PLAN => {
+                let v = decode()?;
                 let car = v["id"].as_u64().unwrap_or(0) as u32;
                 if let Some(&i) = index.get(&car)
                     && acc[i].cross.is_none()
@@ -302,18 +313,19 @@ impl Pass {
                 }
             }
             topic::DECISIONS => {
+                let v: DecisionFields = serde_json::from_slice(&msg.data)
+                    .with_context(|| format!("decoding a message on {topic}"))?;
                 *receptions += 1;
-                if v["delivered"].as_u64() == Some(1) {
-                    let ticks = v["latency_ticks"].as_u64().unwrap_or(0);
-                    *latency_ticks.entry(ticks).or_insert(0) += 1;
+                if v.delivered == 1 {
+                    *latency_ticks.entry(v.latency_ticks).or_insert(0) += 1;
                 } else {
-                    let code = v["reason"].as_u64().unwrap_or(0) as u8;
-                    let name = shared::radio::reason_of(code)
+                    let name = shared::radio::reason_of(v.reason as u8)
                         .map_or("unknown".to_string(), |r| r.as_str().to_string());
                     *dropped.entry(name).or_insert(0) += 1;
                 }
             }
             topic::EVENTS => {
+                let v = decode()?;
                 let car = v["car"].as_u64().unwrap_or(0) as u32;
                 match v["kind"].as_str() {
                     Some("collision") => *collisions += 1,
@@ -446,9 +458,28 @@ impl Pass {
     }
 }
 
+/// The fields of a `Sensed` message the metrics use (NaN is recorded as null).
+#[derive(serde::Deserialize)]
+struct SensedFields {
+    lane: u64,
+    finished: u64,
+    has_lead: u64,
+    speed_mps: Option<f64>,
+    accel_mps2: Option<f64>,
+    gap_m: Option<f64>,
+}
+
+/// The fields of a channel `Decision` the metrics use.
+#[derive(serde::Deserialize)]
+struct DecisionFields {
+    delivered: u64,
+    reason: u64,
+    latency_ticks: u64,
+}
+
 fn sensed(
     a: &mut Acc,
-    v: &Value,
+    v: &SensedFields,
     p: &shared::fleet::VehicleParams,
     class: &EmissionClass,
     step_s: f64,
@@ -456,13 +487,13 @@ fn sensed(
     if a.finished {
         return;
     }
-    if v["finished"].as_u64() == Some(1) {
+    if v.finished == 1 {
         a.finished = true;
         return;
     }
-    a.lane = v["lane"].as_u64().unwrap_or(0) as usize;
-    let speed = f(v, "speed_mps").unwrap_or(0.0);
-    let accel = f(v, "accel_mps2").unwrap_or(0.0);
+    a.lane = v.lane as usize;
+    let speed = v.speed_mps.unwrap_or(0.0);
+    let accel = v.accel_mps2.unwrap_or(0.0);
     a.energy_j += dynamics::tractive_power_w(p, accel, speed) * step_s;
     a.emissions
         .add(&class.rates_g_per_s(speed, accel).scaled(step_s));
@@ -484,8 +515,8 @@ fn sensed(
         a.moving = false;
     }
     a.last_speed = speed;
-    if v["has_lead"].as_u64() == Some(1)
-        && let Some(g) = f(v, "gap_m")
+    if v.has_lead == 1
+        && let Some(g) = v.gap_m
     {
         a.min_gap = Some(a.min_gap.map_or(g, |m: f64| m.min(g)));
     }
