@@ -148,7 +148,9 @@ fn write_recording(path: &Path, target_bytes: u64) -> (u64, f64) {
                 }),
             );
             // The file grows in whole chunks; look at it now and then.
-            if k.is_multiple_of(10_000) && std::fs::metadata(path).map_or(0, |m| m.len()) >= target_bytes {
+            if k.is_multiple_of(10_000)
+                && std::fs::metadata(path).map_or(0, |m| m.len()) >= target_bytes
+            {
                 break;
             }
         }

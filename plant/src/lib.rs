@@ -1,6 +1,7 @@
 //! The plant: the lockstep clock and vehicle physics, the launcher of a run, the
 //! recorder, and the user's offline tools. `main.rs` is only the command line.
 
+pub mod bench;
 pub mod compare;
 pub mod dump;
 pub mod export;

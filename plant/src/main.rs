@@ -116,6 +116,18 @@ enum Cmd {
         #[arg(long)]
         quiet: bool,
     },
+    /// Benchmark: bare lockstep barrier against the full emulator (recording on and
+    /// off) for several fleet sizes, side by side (BENCHMARKS.md).
+    Bench {
+        /// Fleet sizes: 16 is the paper fleet, others are generated on 4 lanes.
+        #[arg(long, value_delimiter = ',', default_values_t = vec![16usize, 64, 256])]
+        cars: Vec<usize>,
+        #[arg(long, default_value_t = 3)]
+        reps: usize,
+        /// Sim time per run (s).
+        #[arg(long, default_value_t = 20.0)]
+        sim_s: f64,
+    },
     /// Offline tools on a recording.
     Inspect {
         #[command(subcommand)]
@@ -292,6 +304,19 @@ fn main() -> ExitCode {
             jobs,
             quiet,
         }),
+        Cmd::Bench { cars, reps, sim_s } => {
+            if cars.is_empty() || cars.contains(&0) || reps == 0 || sim_s <= 0.0 {
+                return bad_input("bench: --cars must list sizes > 0, --reps > 0, --sim-s > 0");
+            }
+            let opts = plant::bench::BenchOptions { cars, reps, sim_s };
+            match plant::bench::bench(&opts, |what| eprintln!("bench: {what}")) {
+                Ok(report) => {
+                    print!("{report}");
+                    ExitCode::SUCCESS
+                }
+                Err(e) => failure(e),
+            }
+        }
         Cmd::Inspect { what } => match what {
             Inspect::Metrics { file, json } => inspect_metrics(&file, json),
             Inspect::Summary { file, json } => inspect_summary(&file, json),
@@ -439,6 +464,8 @@ fn run(
         out,
         show_progress: !quiet,
         on_node_failure,
+        record: true,
+        bare: false,
     });
     match result {
         Ok(r) => {
@@ -508,6 +535,8 @@ fn compare(
             out,
             show_progress: !quiet,
             on_node_failure: Default::default(),
+            record: true,
+            bare: false,
         }) {
             Ok(r) => r,
             Err(e) => return failure(e),

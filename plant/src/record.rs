@@ -80,6 +80,15 @@ pub struct Recorder {
 const QUEUE_CAPACITY: usize = 1 << 16;
 
 impl Recorder {
+    /// A recorder that records nothing (`plant bench` with recording off).
+    pub fn disabled(path: &Path) -> Self {
+        Self {
+            tx: None,
+            handle: None,
+            path: path.to_path_buf(),
+        }
+    }
+
     pub fn start(path: &Path, info: RunInfo) -> Result<Self> {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir)

@@ -62,12 +62,41 @@ pub struct RunOptions {
     pub out: PathBuf,
     pub show_progress: bool,
     pub on_node_failure: NodeFailure,
+    /// Benchmarks: `record` false runs without a recording; `bare` runs the lockstep
+    /// barrier alone (children answer every tick at once, no physics, no channel).
+    pub record: bool,
+    pub bare: bool,
+}
+
+impl RunOptions {
+    /// A normal run of `fleet` recorded to `out`.
+    pub fn new(fleet: Fleet, policy: &str, out: PathBuf) -> Self {
+        Self {
+            fleet,
+            fleet_source: String::new(),
+            faults: FaultPlan::ideal(),
+            faults_source: "ideal channel".into(),
+            policy: policy.into(),
+            seed: 0,
+            step_s: 0.01,
+            duration_s: None,
+            out,
+            show_progress: false,
+            on_node_failure: NodeFailure::Abort,
+            record: true,
+            bare: false,
+        }
+    }
 }
 
 pub struct RunResult {
     pub ending: Ending,
     pub recording: PathBuf,
     pub manifest: PathBuf,
+    /// Wall time of every tick of the lockstep loop (s).
+    pub tick_wall_s: Vec<f64>,
+    /// Peak resident memory of the first vehicle process (kB), read before it exits.
+    pub vehicle_peak_rss_kb: Option<u64>,
 }
 
 /// Longest sim time a run may take when no `--duration` is given and some car never
@@ -258,6 +287,9 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
             .arg("--faults")
             .arg(&faults_path)
             .stdin(Stdio::null());
+        if opts.bare {
+            p.arg("--bare");
+        }
         // Own process group: a Ctrl-C in the terminal reaches the plant alone, which
         // then stops its children cleanly.
         std::os::unix::process::CommandExt::process_group(p, 0);
@@ -295,19 +327,23 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     // Every node and port exists now: no other user may read or write any of it.
     transport::restrict_domain_permissions(&run_id);
 
-    let recorder = Recorder::start(
-        &opts.out,
-        RunInfo {
-            fleet_toml: fleet_toml.clone(),
-            fleet_source: opts.fleet_source.clone(),
-            policy: opts.policy.clone(),
-            seed: opts.seed,
-            step_s,
-            faults_toml: faults_toml.clone(),
-            faults_source: opts.faults_source.clone(),
-            car_ids: ids.clone(),
-        },
-    )?;
+    let recorder = if !opts.record || opts.bare {
+        Recorder::disabled(&opts.out)
+    } else {
+        Recorder::start(
+            &opts.out,
+            RunInfo {
+                fleet_toml: fleet_toml.clone(),
+                fleet_source: opts.fleet_source.clone(),
+                policy: opts.policy.clone(),
+                seed: opts.seed,
+                step_s,
+                faults_toml: faults_toml.clone(),
+                faults_source: opts.faults_source.clone(),
+                car_ids: ids.clone(),
+            },
+        )?
+    };
 
     let mut world = World::new(fleet, step_s);
     let n = ids.len();
@@ -334,11 +370,16 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     let progress = progress_bar(opts.show_progress, n);
     let mut ending = Ending::Complete;
     let mut k: u64 = 0;
+    // Allocated once: the loop itself must not allocate (Performance issue).
+    let mut tick_wall_s: Vec<f64> = Vec::with_capacity(max_k.min(10_000_000) as usize + 1);
     loop {
+        let t_tick = Instant::now();
         let t_s = k as f64 * step_s;
-        for (i, p) in sensed_pubs.iter().enumerate() {
-            sensed[i] = world.sensed(i, k);
-            transport::send(p, sensed[i], "sensed")?;
+        if !opts.bare {
+            for (i, p) in sensed_pubs.iter().enumerate() {
+                sensed[i] = world.sensed(i, k);
+                transport::send(p, sensed[i], "sensed")?;
+            }
         }
         let tick = Tick {
             k,
@@ -417,6 +458,14 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         if aborted {
             ending = Ending::NodeFailed;
             break;
+        }
+        if opts.bare && signal.load(Ordering::Relaxed) == 0 {
+            tick_wall_s.push(t_tick.elapsed().as_secs_f64());
+            k += 1;
+            if k >= max_k {
+                break;
+            }
+            continue;
         }
         let sig = signal.load(Ordering::Relaxed);
         if sig != 0 {
@@ -514,6 +563,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         for e in &events {
             recorder.record(k, Record::Event(e.clone()));
         }
+        tick_wall_s.push(t_tick.elapsed().as_secs_f64());
         k += 1;
         if let Some(pb) = &progress {
             pb.set_position(world.cars.iter().filter(|c| c.finished).count() as u64);
@@ -537,15 +587,31 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     let _ = transport::send(&tick_pub, stop, "tick");
     let _ = transport::notify(&tick_notifier, "tick");
     let pids = children.pids();
+    let vehicle_peak_rss_kb = pids.get(1).and_then(|(_, pid)| peak_rss_kb(*pid));
     children.reap(Duration::from_secs(2));
 
     let recording = recorder.finish()?;
-    let manifest = write_manifest(&recording, &run_id, &pids)?;
+    let manifest = if opts.record && !opts.bare {
+        write_manifest(&recording, &run_id, &pids)?
+    } else {
+        PathBuf::new()
+    };
     Ok(RunResult {
         ending,
         recording,
         manifest,
+        tick_wall_s,
+        vehicle_peak_rss_kb,
     })
+}
+
+/// Peak resident memory (`VmHWM`, kB) of a live process.
+pub fn peak_rss_kb(pid: u32) -> Option<u64> {
+    std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .ok()?
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
 }
 
 /// A file in `/dev/shm` that only our user may read.

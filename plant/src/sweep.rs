@@ -195,6 +195,8 @@ fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
         out,
         show_progress: false,
         on_node_failure: Default::default(),
+        record: true,
+        bare: false,
     })
     .with_context(|| format!("run {} ({})", job.index, settings.join(" ")))?;
     if let Ending::Signalled(sig) = r.ending {

@@ -27,6 +27,10 @@ struct Args {
     /// Fault plan (TOML) the plant validated; without it the channel is ideal.
     #[arg(long)]
     faults: Option<PathBuf>,
+    /// Benchmark baseline (`plant bench`): the same ports and wake-up path, and
+    /// nothing else: answer every tick at once.
+    #[arg(long)]
+    bare: bool,
     /// `coop`: plan clusters from the BSMs heard; `ego`: signal only.
     #[arg(long, default_value = "ego")]
     policy: String,
@@ -52,6 +56,12 @@ fn main() -> Result<()> {
     let bsm_sub = transport::subscriber(&services.bsm, "bsm")?;
     let decision_pub = transport::publisher(&services.decisions, "decisions")?;
     let mut lockstep = Lockstep::new(&services, args.slot)?;
+    if args.bare {
+        while let TickWait::Tick(_) = lockstep.wait_tick()? {
+            lockstep.done()?;
+        }
+        return Ok(());
+    }
     let faults = match &args.faults {
         Some(p) => FaultPlan::from_file(p).map_err(|e| anyhow!("{e}"))?,
         None => FaultPlan::ideal(),

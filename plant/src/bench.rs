@@ -1,0 +1,211 @@
+//! `plant bench`: the cost of the emulator against the cost of waking every process
+//! once per tick, measured side by side in one invocation (BENCHMARKS.md).
+//!
+//! For each fleet size it runs, `reps` times each, interleaved:
+//! - **bare**: the same processes, services and wake-up path (`--bare`: the children
+//!   answer every tick at once; the plant publishes the tick, notifies, waits for
+//!   every done), with no physics, controllers, channel or recording;
+//! - **full**: a real Coop-EAD run with recording on, and again with recording off.
+//!
+//! Every run lasts `sim_s` of sim time at the 10 ms step. Per run: per-tick wall time
+//! (median, p99), sim seconds per wall second, CPU seconds of all processes, per-car
+//! per-tick cost, peak resident memory of the plant and of one vehicle process, and
+//! recording bytes per sim second.
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use shared::fleet::Fleet;
+
+use crate::fleetgen::{GenOptions, generate};
+use crate::run::{RunOptions, run};
+
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    pub cars: Vec<usize>,
+    pub reps: usize,
+    pub sim_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Mode {
+    Bare,
+    Full,
+    FullNoRecording,
+}
+
+impl Mode {
+    fn name(self) -> &'static str {
+        match self {
+            Mode::Bare => "bare barrier",
+            Mode::Full => "full, recording on",
+            Mode::FullNoRecording => "full, recording off",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Sample {
+    median_us: f64,
+    p99_us: f64,
+    sim_per_wall: f64,
+    cpu_s: f64,
+    vehicle_rss_mb: f64,
+    rec_bytes_per_sim_s: f64,
+}
+
+fn fleet_of(cars: usize) -> Result<Fleet> {
+    if cars == 16 {
+        return Ok(Fleet::paper());
+    }
+    generate(&GenOptions {
+        cars,
+        lanes: 4,
+        seed: 1,
+        red_s: 30.0,
+        green_s: 15.0,
+        yellow_s: 3.0,
+    })
+    .map_err(|e| anyhow::anyhow!("generating {cars} cars: {e}"))
+}
+
+/// CPU seconds (user + system) of this process and its reaped children so far.
+fn cpu_s() -> f64 {
+    let get = |who| {
+        // SAFETY: rusage is plain data filled by the kernel.
+        let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+        unsafe { libc::getrusage(who, &mut u) };
+        let t = |tv: libc::timeval| tv.tv_sec as f64 + tv.tv_usec as f64 * 1e-6;
+        t(u.ru_utime) + t(u.ru_stime)
+    };
+    get(libc::RUSAGE_SELF) + get(libc::RUSAGE_CHILDREN)
+}
+
+fn one(fleet: &Fleet, mode: Mode, sim_s: f64, dir: &Path) -> Result<Sample> {
+    let out = dir.join("bench.mcap");
+    let mut o = RunOptions::new(fleet.clone(), "coop", out.clone());
+    o.fleet_source = format!("bench: {} cars", fleet.cars.len());
+    o.duration_s = Some(sim_s);
+    o.record = mode == Mode::Full;
+    o.bare = mode == Mode::Bare;
+    let cpu0 = cpu_s();
+    let t0 = Instant::now();
+    let r = run(o)?;
+    let _wall = t0.elapsed();
+    let cpu = cpu_s() - cpu0;
+    let mut ticks = r.tick_wall_s.clone();
+    ticks.sort_by(f64::total_cmp);
+    let q = |p: f64| ticks[((ticks.len() - 1) as f64 * p).round() as usize];
+    let loop_s: f64 = ticks.iter().sum();
+    let bytes = std::fs::metadata(&r.recording).map_or(0, |m| m.len());
+    if mode == Mode::Full {
+        let _ = std::fs::remove_file(&r.recording);
+        let _ = std::fs::remove_file(&r.manifest);
+    }
+    Ok(Sample {
+        median_us: q(0.5) * 1e6,
+        p99_us: q(0.99) * 1e6,
+        sim_per_wall: ticks.len() as f64 * 0.01 / loop_s,
+        cpu_s: cpu,
+        vehicle_rss_mb: r.vehicle_peak_rss_kb.unwrap_or(0) as f64 / 1024.0,
+        rec_bytes_per_sim_s: if mode == Mode::Full {
+            bytes as f64 / sim_s
+        } else {
+            0.0
+        },
+    })
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn min(v: &[f64]) -> f64 {
+    v.iter().copied().fold(f64::INFINITY, f64::min)
+}
+
+/// Run the benchmark; the report as text (a Markdown table).
+pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<String> {
+    let dir = tempfile_dir()?;
+    let mut report = String::new();
+    let _ = writeln!(
+        report,
+        "{} s of sim time per run at the 10 ms step, {} repetitions, modes interleaved; \
+         min / median over the repetitions.\n",
+        opts.sim_s, opts.reps
+    );
+    let _ = writeln!(
+        report,
+        "| cars | processes | mode | tick median (us) | tick p99 (us) | sim s / wall s | CPU s | per car-tick (us) | vehicle RSS (MB) | recording (kB / sim s) | full / bare |"
+    );
+    let _ = writeln!(report, "|---|---|---|---|---|---|---|---|---|---|---|");
+    for &cars in &opts.cars {
+        let fleet = fleet_of(cars)?;
+        let modes = [Mode::Bare, Mode::Full, Mode::FullNoRecording];
+        let mut samples: Vec<Vec<Sample>> = vec![Vec::new(); modes.len()];
+        for rep in 0..opts.reps {
+            for (i, m) in modes.iter().enumerate() {
+                progress(&format!(
+                    "{cars} cars: {} ({}/{})",
+                    m.name(),
+                    rep + 1,
+                    opts.reps
+                ));
+                samples[i].push(
+                    one(&fleet, *m, opts.sim_s, &dir)
+                        .with_context(|| format!("{cars} cars, {}", m.name()))?,
+                );
+            }
+        }
+        let bare_median = median(samples[0].iter().map(|s| s.median_us).collect());
+        for (i, m) in modes.iter().enumerate() {
+            let s = &samples[i];
+            let col = |f: fn(&Sample) -> f64| {
+                let v: Vec<f64> = s.iter().map(f).collect();
+                (min(&v), median(v))
+            };
+            let (med_min, med_med) = col(|x| x.median_us);
+            let (p99_min, p99_med) = col(|x| x.p99_us);
+            let (spw_min, spw_med) = col(|x| x.sim_per_wall);
+            let (cpu_min, cpu_med) = col(|x| x.cpu_s);
+            let rss = median(s.iter().map(|x| x.vehicle_rss_mb).collect());
+            let rec = median(s.iter().map(|x| x.rec_bytes_per_sim_s).collect());
+            let ratio = if *m == Mode::Bare {
+                "1".to_string()
+            } else {
+                format!("{:.2}", med_med / bare_median)
+            };
+            let _ = writeln!(
+                report,
+                "| {cars} | {} | {} | {med_min:.0} / {med_med:.0} | {p99_min:.0} / {p99_med:.0} | {spw_min:.1} / {spw_med:.1} | {cpu_min:.2} / {cpu_med:.2} | {:.2} | {rss:.1} | {} | {ratio} |",
+                cars + 2,
+                m.name(),
+                med_med / cars as f64,
+                if *m == Mode::Full {
+                    format!("{:.0}", rec / 1e3)
+                } else {
+                    "-".into()
+                },
+            );
+        }
+    }
+    // SAFETY: rusage is plain data filled by the kernel.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
+    let _ = writeln!(
+        report,
+        "\nplant peak RSS over all runs: {:.1} MB",
+        u.ru_maxrss as f64 / 1024.0
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(report)
+}
+
+fn tempfile_dir() -> Result<std::path::PathBuf> {
+    let dir = std::env::temp_dir().join(format!("v2x-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    Ok(dir)
+}
