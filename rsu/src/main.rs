@@ -68,6 +68,7 @@ fn main() -> Result<()> {
     };
     let max_latency_ticks = channel::latency_ticks(faults.max_latency_s(), args.step) as u64;
     let senders: Vec<u32> = fleet.cars.iter().map(|c| c.id).collect();
+    let lanes = fleet.road.lanes.len();
     let mut radio = RadioReceiver::new(
         RSU_ID,
         Channel::new(faults, args.seed, args.step),
@@ -100,14 +101,26 @@ fn main() -> Result<()> {
             air_bsm.hold(b.k + 1, (meta, b));
         })?;
         air_bsm.release_due(k, |(meta, b)| {
-            let (d, due) = radio.receive(&Heard {
+            let h = Heard {
                 class: MsgClass::Bsm,
                 sender: b.id,
                 seq: b.msg_cnt,
                 sent_k: b.k,
                 sender_true_x_m: meta.true_x_m,
                 receiver_true_x_m: rsu_x_m,
-            });
+            };
+            // Malformed: rejected before the channel, never planned from.
+            if shared::radio::check_bsm(&b, &senders, RSU_ID, lanes).is_err() {
+                if let Err(e) = transport::send(
+                    &decision_pub,
+                    shared::radio::malformed(&h, RSU_ID),
+                    "decisions",
+                ) {
+                    failed.get_or_insert(e);
+                }
+                return;
+            }
+            let (d, due) = radio.receive(&h);
             if let Err(e) = transport::send(&decision_pub, d, "decisions") {
                 failed.get_or_insert(e);
             }

@@ -50,15 +50,20 @@ pub enum DropReason {
     Burst = 3,
     /// A scheduled fault was active: radio silent, link down, RSU down, all V2V down.
     Scheduled = 4,
+    /// Not the channel: the receiver rejected the message as malformed (a sender
+    /// not in the fleet, a value that is not finite or out of bounds), never acting
+    /// on it (`shared::radio::check_bsm`).
+    Malformed = 5,
 }
 
 impl DropReason {
-    pub const ALL: [DropReason; 5] = [
+    pub const ALL: [DropReason; 6] = [
         DropReason::OutOfRange,
         DropReason::Fading,
         DropReason::RandomLoss,
         DropReason::Burst,
         DropReason::Scheduled,
+        DropReason::Malformed,
     ];
 
     /// The reason whose discriminant is `code`.
@@ -74,6 +79,7 @@ impl DropReason {
             DropReason::RandomLoss => "random_loss",
             DropReason::Burst => "burst",
             DropReason::Scheduled => "scheduled",
+            DropReason::Malformed => "malformed",
         }
     }
 }
@@ -1051,7 +1057,7 @@ mod tests {
                 format!("\"{}\"", r.as_str())
             );
         }
-        assert_eq!(DropReason::from_u8(5), None);
+        assert_eq!(DropReason::from_u8(DropReason::ALL.len() as u8), None);
     }
 
     #[test]

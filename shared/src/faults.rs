@@ -285,6 +285,9 @@ pub enum Fault {
     /// The car's BSMs report its position off by `bias_m` plus normal noise of standard
     /// deviation `noise_m`, along the road.
     GpsError { car: u32, bias_m: f64, noise_m: f64 },
+    /// The car's BSMs go out malformed, alternately with a NaN position and speed and
+    /// with a sender id that is not in the fleet; receivers must reject them.
+    Malformed { car: u32 },
 }
 
 impl Fault {
@@ -295,16 +298,18 @@ impl Fault {
             Fault::RsuDown => "rsu_down",
             Fault::V2vDown => "v2v_down",
             Fault::GpsError { .. } => "gps_error",
+            Fault::Malformed { .. } => "malformed",
         }
     }
 }
 
-const KINDS: [&str; 5] = [
+const KINDS: [&str; 6] = [
     "radio_silent",
     "link_down",
     "rsu_down",
     "v2v_down",
     "gps_error",
+    "malformed",
 ];
 
 impl Scheduled {
@@ -330,7 +335,7 @@ impl Scheduled {
             } => (s == sender && r == receiver) || (!one_way && s == receiver && r == sender),
             Fault::RsuDown => s == RSU_ID || r == RSU_ID,
             Fault::V2vDown => s != RSU_ID && r != RSU_ID,
-            Fault::GpsError { .. } => false,
+            Fault::GpsError { .. } | Fault::Malformed { .. } => false,
         }
     }
 }
@@ -418,7 +423,9 @@ impl FaultPlan {
         }
         for (i, s) in self.scheduled.iter().enumerate() {
             match s.fault {
-                Fault::RadioSilent { car } | Fault::GpsError { car, .. } => {
+                Fault::RadioSilent { car }
+                | Fault::GpsError { car, .. }
+                | Fault::Malformed { car } => {
                     refs.push((format!("scheduled[{i}].car"), car));
                 }
                 Fault::LinkDown {
@@ -583,6 +590,13 @@ impl FaultPlan {
             _ => return false,
         }
         true
+    }
+
+    /// Whether car `car` sends malformed BSMs at `t_s` (a `malformed` fault).
+    pub fn malformed_at(&self, car: u32, t_s: f64) -> bool {
+        self.scheduled
+            .iter()
+            .any(|s| matches!(s.fault, Fault::Malformed { car: c } if c == car) && s.active_at(t_s))
     }
 
     /// GPS error of car `car`'s reported BSM position at `t_s`, m along the road: the
@@ -1010,7 +1024,9 @@ impl From<FaultPlan> for RawPlan {
                     to_s: s.to_s.map(sp),
                 };
                 match s.fault {
-                    Fault::RadioSilent { car } => raw.car = Some(sp(car)),
+                    Fault::RadioSilent { car } | Fault::Malformed { car } => {
+                        raw.car = Some(sp(car))
+                    }
                     Fault::LinkDown {
                         sender,
                         receiver,
@@ -1417,6 +1433,16 @@ impl Checker<'_> {
             }
             "rsu_down" => Fault::RsuDown,
             "v2v_down" => Fault::V2vDown,
+            "malformed" => {
+                ok &= require(self, "car", s.car.is_some());
+                let car = s.car.as_ref().map(|c| {
+                    self.place(key("car"), c.span());
+                    *c.get_ref()
+                });
+                Fault::Malformed {
+                    car: car.unwrap_or(0),
+                }
+            }
             _ => {
                 ok &= require(self, "car", s.car.is_some());
                 let car = s.car.as_ref().map(|c| {

@@ -314,3 +314,70 @@ fn two_runs_at_once_are_isolated_and_equal_to_the_same_runs_one_after_the_other(
         );
     }
 }
+
+#[test]
+fn malformed_bsms_are_rejected_counted_and_never_acted_on() {
+    let dir = tempfile::tempdir().unwrap();
+    // Car 3's BSMs go out with NaN position and speed, or a sender id not in the fleet.
+    let faults = dir.path().join("malformed.toml");
+    std::fs::write(
+        &faults,
+        "[[scheduled]]\nkind = \"malformed\"\ncar = 3\nfrom_s = 10.0\nto_s = 15.0\n",
+    )
+    .unwrap();
+    let out = dir.path().join("malformed.mcap");
+    let o = wait_out(spawn_plant(
+        &["run", "--faults", faults.to_str().unwrap()],
+        &out,
+    ));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let mut c = plant();
+    c.args([
+        "inspect",
+        "dump",
+        "--topic",
+        "/channel/decisions",
+        "--from",
+        "10",
+        "--to",
+        "15.2",
+    ])
+    .arg(&out);
+    let o = run_with_timeout(c, LIMIT);
+    let (mut rejected, mut delivered) = (0u64, 0u64);
+    for l in String::from_utf8(o.stdout).unwrap().lines() {
+        let d: Value = serde_json::from_str(l).unwrap();
+        let d = &d["msg"];
+        let sender = d["sender"].as_u64().unwrap();
+        let sent_k = d["sent_k"].as_u64().unwrap();
+        if d["class"] != 0 || !(1000..1500).contains(&sent_k) || ![3, 0xDEAD_BEEF].contains(&sender)
+        {
+            continue;
+        }
+        if d["delivered"] == 1 {
+            delivered += 1;
+        } else {
+            assert_eq!(d["reason"], 6, "dropped as malformed: {d}");
+            rejected += 1;
+        }
+    }
+    // 50 BSMs, each rejected by the 15 other cars and the RSU.
+    assert!(rejected >= 50 * 16, "{rejected}");
+    assert_eq!(delivered, 0, "a malformed BSM was delivered");
+    let m = metrics_json(&out);
+    assert_eq!(
+        m["channel"]["dropped"]["malformed"], rejected,
+        "{}",
+        m["channel"]
+    );
+    assert_eq!(m["totals"]["collisions"], 0);
+    // Its follower heard nothing it could use from car 3, and fell back.
+    let ev = events(&out);
+    assert!(ev.iter().any(|e| {
+        let m = &e["msg"];
+        m["car"] == 6
+            && m["reason"] == "reference_lost"
+            && (10.0..11.5).contains(&e["t_s"].as_f64().unwrap())
+    }));
+}

@@ -7,7 +7,7 @@ use clap::Parser;
 use shared::channel::{self, Channel, HoldBuffer};
 use shared::faults::FaultPlan;
 use shared::fleet::Fleet;
-use shared::msg::{Bsm, Map, MsgClass, PlanEntry, RSU_ID, Sensed, Spat, TxMeta};
+use shared::msg::{Bsm, Decision, Map, MsgClass, PlanEntry, RSU_ID, Sensed, Spat, TxMeta};
 use shared::radio::{Heard, RadioReceiver};
 use shared::transport::{self, Domain, Lockstep, Role, RunServices, RunSize, TickWait};
 use vehicle::{CoopController, EgoController, Inbox, bsm_of};
@@ -43,6 +43,10 @@ struct Args {
     #[arg(long)]
     bare: bool,
 }
+
+/// The sender id a `malformed` fault puts on every other BSM: not a car of any fleet
+/// (fleet ids are below it) and not the RSU's.
+const MALFORMED_SENDER_ID: u32 = 0xDEAD_BEEF;
 
 fn main() -> Result<()> {
     shared::transport::private_files_from_now_on();
@@ -81,6 +85,8 @@ fn main() -> Result<()> {
     };
     let max_latency_ticks = channel::latency_ticks(faults.max_latency_s(), args.step) as u64;
     let senders: Vec<u32> = fleet.cars.iter().map(|c| c.id).chain([RSU_ID]).collect();
+    let fleet_ids: Vec<u32> = fleet.cars.iter().map(|c| c.id).collect();
+    let lanes = fleet.road.lanes.len();
     let mut radio = RadioReceiver::new(
         args.id,
         Channel::new(faults, args.seed, args.step),
@@ -108,6 +114,8 @@ fn main() -> Result<()> {
     // in tick k is decided in tick k + 1, whichever tick we happened to read it in,
     // so decisions (and the recording) do not depend on scheduling.
     let mut air_bsm: HoldBuffer<(TxMeta, Bsm)> = HoldBuffer::with_capacity(2 * size.vehicles + 8);
+    // Decisions on malformed BSMs of this tick, sent after the channel's.
+    let mut rejected: Vec<Decision> = Vec::with_capacity(2 * size.vehicles + 8);
     let mut air_spat: HoldBuffer<(TxMeta, Spat)> = HoldBuffer::with_capacity(8);
     let mut air_map: HoldBuffer<(TxMeta, Map)> = HoldBuffer::with_capacity(8);
     let mut air_plan: HoldBuffer<(TxMeta, PlanEntry)> = HoldBuffer::with_capacity(8);
@@ -162,6 +170,20 @@ fn main() -> Result<()> {
             }
         })?;
         air_bsm.release_due(k, |(meta, b)| {
+            // A malformed BSM is rejected before the channel decides anything, and
+            // never reaches the controller.
+            if shared::radio::check_bsm(&b, &fleet_ids, me, lanes).is_err() {
+                let h = Heard {
+                    class: MsgClass::Bsm,
+                    sender: b.id,
+                    seq: b.msg_cnt,
+                    sent_k: b.k,
+                    sender_true_x_m: meta.true_x_m,
+                    receiver_true_x_m: my_x_m,
+                };
+                rejected.push(shared::radio::malformed(&h, me));
+                return;
+            }
             if let Some(due) = decide(MsgClass::Bsm, b.id, b.msg_cnt, b.k, meta) {
                 bsm_hold.hold(due, b);
             }
@@ -183,6 +205,9 @@ fn main() -> Result<()> {
         });
         if let Some(e) = failed {
             return Err(e.into());
+        }
+        for d in rejected.drain(..) {
+            transport::send(&decision_pub, d, "decisions")?;
         }
         bsm_hold.release_due(k, |b| inbox.put_bsm(b));
         spat_hold.release_due(k, |s| inbox.put_spat(s));
@@ -208,6 +233,14 @@ fn main() -> Result<()> {
                 .channel()
                 .plan()
                 .gps_error_m(args.seed, me, msg_cnt, tick.t_s);
+            if radio.channel().plan().malformed_at(me, tick.t_s) {
+                if msg_cnt % 2 == 1 {
+                    bsm.x_m = f64::NAN;
+                    bsm.speed_mps = f64::NAN;
+                } else {
+                    bsm.id = MALFORMED_SENDER_ID;
+                }
+            }
             transport::send_air(&bsm_pub, TxMeta { true_x_m }, bsm, "bsm")?;
         }
         transport::send(&cmd_pub, cmd, "cmd")?;
