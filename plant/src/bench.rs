@@ -27,6 +27,8 @@ pub struct BenchOptions {
     pub cars: Vec<usize>,
     pub reps: usize,
     pub sim_s: f64,
+    /// Policy of the full runs: "coop" or "ego".
+    pub policy: String,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -83,9 +85,10 @@ fn cpu_s() -> f64 {
     get(libc::RUSAGE_SELF) + get(libc::RUSAGE_CHILDREN)
 }
 
-fn one(fleet: &Fleet, mode: Mode, sim_s: f64, dir: &Path) -> Result<Sample> {
+fn one(fleet: &Fleet, mode: Mode, opts: &BenchOptions, dir: &Path) -> Result<Sample> {
+    let sim_s = opts.sim_s;
     let out = dir.join("bench.mcap");
-    let mut o = RunOptions::new(fleet.clone(), "coop", out.clone());
+    let mut o = RunOptions::new(fleet.clone(), &opts.policy, out.clone());
     o.fleet_source = format!("bench: {} cars", fleet.cars.len());
     o.duration_s = Some(sim_s);
     o.record = mode == Mode::Full;
@@ -133,9 +136,9 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Stri
     let mut report = String::new();
     let _ = writeln!(
         report,
-        "{} s of sim time per run at the 10 ms step, {} repetitions, modes interleaved; \
-         min / median over the repetitions.\n",
-        opts.sim_s, opts.reps
+        "policy {}, {} s of sim time per run at the 10 ms step, {} repetitions, modes \
+         interleaved; min / median over the repetitions.\n",
+        opts.policy, opts.sim_s, opts.reps
     );
     let _ = writeln!(
         report,
@@ -155,7 +158,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Stri
                     opts.reps
                 ));
                 samples[i].push(
-                    one(&fleet, *m, opts.sim_s, &dir)
+                    one(&fleet, *m, opts, &dir)
                         .with_context(|| format!("{cars} cars, {}", m.name()))?,
                 );
             }

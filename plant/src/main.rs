@@ -127,6 +127,9 @@ enum Cmd {
         /// Sim time per run (s).
         #[arg(long, default_value_t = 20.0)]
         sim_s: f64,
+        /// Policy of the full runs.
+        #[arg(long, value_enum, default_value_t = Policy::Coop)]
+        policy: Policy,
     },
     /// Offline tools on a recording.
     Inspect {
@@ -304,11 +307,21 @@ fn main() -> ExitCode {
             jobs,
             quiet,
         }),
-        Cmd::Bench { cars, reps, sim_s } => {
+        Cmd::Bench {
+            cars,
+            reps,
+            sim_s,
+            policy,
+        } => {
             if cars.is_empty() || cars.contains(&0) || reps == 0 || sim_s <= 0.0 {
                 return bad_input("bench: --cars must list sizes > 0, --reps > 0, --sim-s > 0");
             }
-            let opts = plant::bench::BenchOptions { cars, reps, sim_s };
+            let opts = plant::bench::BenchOptions {
+                cars,
+                reps,
+                sim_s,
+                policy: policy.name().into(),
+            };
             match plant::bench::bench(&opts, |what| eprintln!("bench: {what}")) {
                 Ok(report) => {
                     print!("{report}");
