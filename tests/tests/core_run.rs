@@ -103,8 +103,8 @@ fn paper_fleet_under_ego_ead_reproduces_the_paper_and_is_deterministic() {
     assert!(printed.contains(&format!("recording: {}", a.display())));
 }
 
-#[test]
-fn sigint_stops_the_run_cleanly_with_a_valid_recording() {
+/// SIGINT or SIGTERM to the plant: the run stops cleanly with 128 + the signal.
+fn signal_stops_the_run_cleanly_with_a_valid_recording(sig: i32) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("int.mcap");
     let mut c = plant();
@@ -113,9 +113,18 @@ fn sigint_stops_the_run_cleanly_with_a_valid_recording() {
         .stderr(std::process::Stdio::piped());
     let mut child = c.spawn().unwrap();
     let pid = child.id();
-    // Let it get past start-up into the lockstep loop.
-    std::thread::sleep(Duration::from_millis(1500));
-    unsafe { libc::kill(pid as i32, libc::SIGINT) };
+    // Into the lockstep loop: the recording is opened after start-up; the run takes
+    // about 3 s, so 0.5 s later it is mid-run.
+    let started = std::time::Instant::now();
+    while !out.exists() {
+        assert!(
+            started.elapsed() < Duration::from_secs(30),
+            "the run never started"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    unsafe { libc::kill(pid as i32, sig) };
     let start = std::time::Instant::now();
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {
@@ -123,11 +132,11 @@ fn sigint_stops_the_run_cleanly_with_a_valid_recording() {
         }
         assert!(
             start.elapsed() < Duration::from_secs(20),
-            "plant did not stop on SIGINT"
+            "plant did not stop on signal {sig}"
         );
         std::thread::sleep(Duration::from_millis(20));
     };
-    assert_eq!(status.code(), Some(130));
+    assert_eq!(status.code(), Some(128 + sig));
     let j = metrics_json(&out);
     assert!(j["sim_duration_s"].as_f64().unwrap() > 0.0);
     let m = manifest(&out);
@@ -138,6 +147,16 @@ fn sigint_stops_the_run_cleanly_with_a_valid_recording() {
         );
     }
     assert!(shm_entries_of(pid).is_empty(), "{:?}", shm_entries_of(pid));
+}
+
+#[test]
+fn sigint_stops_the_run_cleanly_with_a_valid_recording() {
+    signal_stops_the_run_cleanly_with_a_valid_recording(libc::SIGINT);
+}
+
+#[test]
+fn sigterm_stops_the_run_cleanly_with_a_valid_recording() {
+    signal_stops_the_run_cleanly_with_a_valid_recording(libc::SIGTERM);
 }
 
 /// Processes of the run launched by plant `pid` (found by their command line).
