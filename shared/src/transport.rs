@@ -839,4 +839,13 @@ impl Lockstep {
     pub fn done(&self) -> Result<(), TransportError> {
         notify(&self.done, "done")
     }
+
+    /// The benchmark baseline (`--bare`): answer every tick at once until the stop
+    /// tick, doing nothing else.
+    pub fn answer_every_tick(&mut self) -> Result<(), TransportError> {
+        while let TickWait::Tick(_) = self.wait_tick()? {
+            self.done()?;
+        }
+        Ok(())
+    }
 }

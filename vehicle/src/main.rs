@@ -73,10 +73,7 @@ fn main() -> Result<()> {
     let decision_pub = transport::publisher(&services.decisions, "decisions")?;
     let mut lockstep = Lockstep::new(&services, args.slot)?;
     if args.bare {
-        while let TickWait::Tick(_) = lockstep.wait_tick()? {
-            lockstep.done()?;
-        }
-        return Ok(());
+        return Ok(lockstep.answer_every_tick()?);
     }
 
     let faults = match &args.faults {
