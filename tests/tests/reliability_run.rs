@@ -14,40 +14,6 @@ use serde_json::Value;
 
 const LIMIT: Duration = Duration::from_secs(300);
 
-/// The pid of the child of `parent` whose command line has `--id <id>`.
-fn vehicle_pid(parent: u32, id: u32) -> Option<u32> {
-    child_pid(parent, |args| {
-        args.windows(2)
-            .any(|w| w[0] == b"--id" && w[1] == id.to_string().as_bytes())
-    })
-}
-
-/// The pid of the child of `parent` whose arguments satisfy `want`.
-fn child_pid(parent: u32, want: impl Fn(&[&[u8]]) -> bool) -> Option<u32> {
-    for e in std::fs::read_dir("/proc").ok()?.flatten() {
-        let Some(pid) = e.file_name().to_str().and_then(|n| n.parse::<u32>().ok()) else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
-            continue;
-        };
-        // Fields after the command name in parentheses: state, ppid, ...
-        let ppid = stat
-            .rsplit_once(") ")
-            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
-            .and_then(|p| p.parse::<u32>().ok());
-        if ppid != Some(parent) {
-            continue;
-        }
-        let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
-        let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
-        if want(&args) {
-            return Some(pid);
-        }
-    }
-    None
-}
-
 fn spawn_plant(args: &[&str], out: &Path) -> Child {
     let mut c = plant();
     c.args(args)

@@ -127,3 +127,80 @@ pub fn manifest(recording: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(&path).expect("run manifest"))
         .expect("manifest JSON")
 }
+
+/// Processes of the run launched by plant `pid` (found by their command line, which
+/// names the run id `p<pid>_...`), alive ones only.
+pub fn children_of_run(pid: u32) -> Vec<u32> {
+    let needle = format!("p{pid}");
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir("/proc").expect("/proc").flatten() {
+        let Ok(child) = entry.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(cmd) = std::fs::read(format!("/proc/{child}/cmdline")) else {
+            continue;
+        };
+        let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
+        if args.contains(&needle.as_bytes()) && process_alive(child) {
+            out.push(child);
+        }
+    }
+    out
+}
+
+/// The pid of the child of `parent` whose command line has `--id <id>`.
+pub fn vehicle_pid(parent: u32, id: u32) -> Option<u32> {
+    child_pid(parent, |args| {
+        args.windows(2)
+            .any(|w| w[0] == b"--id" && w[1] == id.to_string().as_bytes())
+    })
+}
+
+/// The pid of the child of `parent` whose arguments satisfy `want`.
+pub fn child_pid(parent: u32, want: impl Fn(&[&[u8]]) -> bool) -> Option<u32> {
+    for e in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Some(pid) = e.file_name().to_str().and_then(|n| n.parse::<u32>().ok()) else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+            continue;
+        };
+        // Fields after the command name in parentheses: state, ppid, ...
+        let ppid = stat
+            .rsplit_once(") ")
+            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
+            .and_then(|p| p.parse::<u32>().ok());
+        if ppid != Some(parent) {
+            continue;
+        }
+        let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+        let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
+        if want(&args) {
+            return Some(pid);
+        }
+    }
+    None
+}
+
+/// Every entry of ours in the shared-memory folder and the iceoryx2 folders: names
+/// starting with `v2x_` in /dev/shm, and anything in /tmp/iceoryx2 (iceoryx2's default
+/// root, which our runs must never use).
+pub fn all_our_ipc_files() -> Vec<String> {
+    let mut out: Vec<String> = std::fs::read_dir("/dev/shm")
+        .map(|d| {
+            d.flatten()
+                .filter_map(|e| e.file_name().into_string().ok())
+                .filter(|n| n.starts_with("v2x_"))
+                .map(|n| format!("/dev/shm/{n}"))
+                .collect()
+        })
+        .unwrap_or_default();
+    if let Ok(d) = std::fs::read_dir("/tmp/iceoryx2") {
+        out.extend(
+            d.flatten()
+                .map(|e| format!("/tmp/iceoryx2/{}", e.file_name().to_string_lossy())),
+        );
+    }
+    out.sort();
+    out
+}
