@@ -133,14 +133,23 @@ fn main() -> Result<()> {
             Some(_) => {}
             None => heard.push(b),
         });
+        // A `malformed` fault on the RSU corrupts what it sends (fault injection).
+        let malformed = radio.channel().plan().malformed_at(RSU_ID, tick.t_s);
         if k % spat_period == 0 {
             spat_cnt += 1;
-            let spat = rsu::spat_at(&fleet.signal, k, tick.t_s, spat_cnt);
+            let mut spat = rsu::spat_at(&fleet.signal, k, tick.t_s, spat_cnt);
+            if malformed {
+                shared::radio::corrupt_spat(&mut spat, spat_cnt);
+            }
             transport::send_air(&spat_pub, air, spat, "spat")?;
         }
         if k % map_period == 0 {
             map_cnt += 1;
-            transport::send_air(&map_pub, air, rsu::map_of(&fleet, k, map_cnt), "map")?;
+            let mut map = rsu::map_of(&fleet, k, map_cnt);
+            if malformed {
+                shared::radio::corrupt_map(&mut map, map_cnt);
+            }
+            transport::send_air(&map_pub, air, map, "map")?;
         }
         if let Some(p) = planner.as_mut() {
             windows.clear();
@@ -150,7 +159,10 @@ fn main() -> Result<()> {
             heard.sort_by_key(|b| b.id);
             plan_out.clear();
             p.step(k, tick.t_s, &heard, &windows, &mut plan_out);
-            for e in &plan_out {
+            for (n, e) in plan_out.iter_mut().enumerate() {
+                if malformed {
+                    shared::radio::corrupt_plan_entry(e, n as u32 + 1);
+                }
                 transport::send_air(&plan_pub, air, *e, "plan")?;
             }
         }

@@ -285,9 +285,11 @@ pub enum Fault {
     /// The car's BSMs report its position off by `bias_m` plus normal noise of standard
     /// deviation `noise_m`, along the road.
     GpsError { car: u32, bias_m: f64, noise_m: f64 },
-    /// The car's BSMs go out malformed, alternately with a NaN position and speed and
-    /// with a sender id that is not in the fleet; receivers must reject them.
-    Malformed { car: u32 },
+    /// What the node sends goes out malformed (`radio::corrupt_*`): a car's BSMs
+    /// alternately with a NaN position and speed and with a sender id not in the
+    /// fleet; the RSU's SPaT, MAP and plan entries with NaN times or impossible
+    /// fields. Receivers must reject them. Written `car = N` or `sender = "rsu"`.
+    Malformed { sender: u32 },
 }
 
 impl Fault {
@@ -423,10 +425,12 @@ impl FaultPlan {
         }
         for (i, s) in self.scheduled.iter().enumerate() {
             match s.fault {
-                Fault::RadioSilent { car }
-                | Fault::GpsError { car, .. }
-                | Fault::Malformed { car } => {
+                Fault::RadioSilent { car } | Fault::GpsError { car, .. } => {
                     refs.push((format!("scheduled[{i}].car"), car));
+                }
+                // The RSU is filtered out below.
+                Fault::Malformed { sender } => {
+                    refs.push((format!("scheduled[{i}].car"), sender));
                 }
                 Fault::LinkDown {
                     sender, receiver, ..
@@ -592,11 +596,12 @@ impl FaultPlan {
         true
     }
 
-    /// Whether car `car` sends malformed BSMs at `t_s` (a `malformed` fault).
-    pub fn malformed_at(&self, car: u32, t_s: f64) -> bool {
-        self.scheduled
-            .iter()
-            .any(|s| matches!(s.fault, Fault::Malformed { car: c } if c == car) && s.active_at(t_s))
+    /// Whether node `sender` (a car, or `RSU_ID`) sends malformed messages at `t_s`
+    /// (a `malformed` fault).
+    pub fn malformed_at(&self, sender: u32, t_s: f64) -> bool {
+        self.scheduled.iter().any(|s| {
+            matches!(s.fault, Fault::Malformed { sender: n } if n == sender) && s.active_at(t_s)
+        })
     }
 
     /// GPS error of car `car`'s reported BSM position at `t_s`, m along the road: the
@@ -1024,9 +1029,11 @@ impl From<FaultPlan> for RawPlan {
                     to_s: s.to_s.map(sp),
                 };
                 match s.fault {
-                    Fault::RadioSilent { car } | Fault::Malformed { car } => {
-                        raw.car = Some(sp(car))
+                    Fault::RadioSilent { car } => raw.car = Some(sp(car)),
+                    Fault::Malformed { sender } if sender == RSU_ID => {
+                        raw.sender = Some(sp(RawNode::Rsu))
                     }
+                    Fault::Malformed { sender } => raw.car = Some(sp(sender)),
                     Fault::LinkDown {
                         sender,
                         receiver,
@@ -1351,6 +1358,7 @@ impl Checker<'_> {
             "radio_silent" => &["car", "class"],
             "link_down" => &["sender", "receiver", "one_way", "class"],
             "rsu_down" | "v2v_down" => &["class"],
+            "malformed" => &["car", "sender"],
             _ => &["car", "bias_m", "noise_m"],
         };
         let present: [(&str, Option<Range<usize>>); 7] = [
@@ -1434,14 +1442,40 @@ impl Checker<'_> {
             "rsu_down" => Fault::RsuDown,
             "v2v_down" => Fault::V2vDown,
             "malformed" => {
-                ok &= require(self, "car", s.car.is_some());
-                let car = s.car.as_ref().map(|c| {
-                    self.place(key("car"), c.span());
-                    *c.get_ref()
-                });
-                Fault::Malformed {
-                    car: car.unwrap_or(0),
-                }
+                let sender = match (&s.car, &s.sender) {
+                    (Some(c), None) => {
+                        self.place(key("car"), c.span());
+                        *c.get_ref()
+                    }
+                    (None, Some(n)) if *n.get_ref() == RawNode::Rsu => RSU_ID,
+                    (None, Some(n)) => {
+                        let message = format!(
+                            "`sender` names the RSU here (`sender = \"rsu\"`); for a car \
+                             write `car = {}`",
+                            n.get_ref().id()
+                        );
+                        self.fail(Some(n.span()), &key("sender"), message);
+                        ok = false;
+                        0
+                    }
+                    (Some(_), Some(n)) => {
+                        let message = "give the malformed sender once: `car = N` or \
+                                       `sender = \"rsu\"`, not both"
+                            .to_string();
+                        self.fail(Some(n.span()), &key("sender"), message);
+                        ok = false;
+                        0
+                    }
+                    (None, None) => {
+                        let message = "missing key `car` (or `sender = \"rsu\"`): kind \
+                                       \"malformed\" needs a sender"
+                            .to_string();
+                        self.fail(Some(table_span.clone()), &key("car"), message);
+                        ok = false;
+                        0
+                    }
+                };
+                Fault::Malformed { sender }
             }
             _ => {
                 ok &= require(self, "car", s.car.is_some());
@@ -1679,6 +1713,34 @@ noise_m = 1.0
         for (name, text) in EXAMPLES {
             round_trip(&FaultPlan::from_toml_str(text, name).expect("example"));
         }
+    }
+
+    #[test]
+    fn a_malformed_sender_is_a_car_or_the_rsu_and_named_once() {
+        let plan = |body: &str| {
+            FaultPlan::from_toml_str(
+                &format!("[[scheduled]]\nkind = \"malformed\"\n{body}"),
+                FILE,
+            )
+        };
+        let rsu = plan("sender = \"rsu\"\nfrom_s = 5.0\n").expect("rsu");
+        assert_eq!(rsu.scheduled[0].fault, Fault::Malformed { sender: RSU_ID });
+        assert!(rsu.malformed_at(RSU_ID, 5.0) && !rsu.malformed_at(RSU_ID, 4.9));
+        assert!(!rsu.malformed_at(3, 6.0));
+        round_trip(&rsu);
+        let car = plan("car = 3\n").expect("car");
+        assert!(car.malformed_at(3, 0.0) && !car.malformed_at(RSU_ID, 0.0));
+        round_trip(&car);
+        let e = plan("car = 3\nsender = \"rsu\"\n").unwrap_err();
+        assert_eq!(e.key.as_deref(), Some("scheduled[0].sender"), "{e}");
+        assert!(e.message.contains("not both"), "{e}");
+        let e = plan("sender = 4\n").unwrap_err();
+        assert!(e.message.contains("write `car = 4`"), "{e}");
+        let e = plan("from_s = 1.0\n").unwrap_err();
+        assert_eq!(e.key.as_deref(), Some("scheduled[0].car"), "{e}");
+        assert!(e.message.contains("sender = \"rsu\""), "{e}");
+        let e = plan("car = 3\nbias_m = 1.0\n").unwrap_err();
+        assert!(e.message.contains("does not apply"), "{e}");
     }
 
     const EXAMPLES: [(&str, &str); 5] = [

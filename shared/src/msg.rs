@@ -91,7 +91,11 @@ pub struct Bsm {
     pub changing_lane: u8,
     pub _pad2: u32,
     /// Antenna position on the road axis (the paper's x_i).
+    /// Null in the recording when a malformed message carried NaN (fault injection).
+    #[schemars(with = "Option<f64>")]
     pub x_m: f64,
+    /// Null in the recording when a malformed message carried NaN (fault injection).
+    #[schemars(with = "Option<f64>")]
     pub speed_mps: f64,
     pub heading_deg: f64,
     pub accel_mps2: f64,
@@ -116,6 +120,8 @@ pub struct MovementEvent {
     /// `PhaseState::code()`; 0 = unused slot.
     pub state: u8,
     pub _pad: [u8; 7],
+    /// Null in the recording when a malformed message carried NaN (fault injection).
+    #[schemars(with = "Option<f64>")]
     pub start_s: f64,
     /// J2735 minEndTime and maxEndTime (equal for a fixed-time controller).
     pub min_end_s: f64,
@@ -148,6 +154,8 @@ pub struct Map {
     pub k: u64,
     pub msg_cnt: u32,
     pub intersection_id: u32,
+    /// Null in the recording when a malformed message carried NaN (fault injection).
+    #[schemars(with = "Option<f64>")]
     pub stop_line_m: f64,
     pub lane_count: u32,
     pub _pad: u32,
@@ -241,6 +249,8 @@ pub struct PlanEntry {
     /// 1-based position in its lane's sequence.
     pub seq: u8,
     pub _pad: [u8; 5],
+    /// Null in the recording when a malformed message carried NaN (fault injection).
+    #[schemars(with = "Option<f64>")]
     pub planned_arrival_s: f64,
     /// Planned arrival of `predecessor_id` (NaN for the cluster leader).
     /// NaN when absent, which JSON writes as null.

@@ -849,3 +849,33 @@ impl Lockstep {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msg::{Bsm, Spat, TxMeta};
+
+    /// A message of the wrong size (or type) never reaches a receiver: iceoryx2 checks
+    /// the payload's type name, size and alignment when a port opens a service, so a
+    /// process that would publish something else than the service's type cannot even
+    /// open it. Real iceoryx2 shared memory, one process.
+    #[test]
+    fn a_service_refuses_a_port_of_another_payload_type() {
+        let run_id = format!("t{}wrongsize", std::process::id());
+        let domain = Domain::new(&run_id).unwrap();
+        let node = domain.node("wrongsize").unwrap();
+        let made = pubsub::<Bsm, TxMeta>(&node, "bsm", Role::Creator, 2, 2, 4);
+        assert!(made.is_ok(), "{:?}", made.err());
+        let same = pubsub::<Bsm, TxMeta>(&node, "bsm", Role::Opener, 2, 2, 4);
+        assert!(same.is_ok(), "{:?}", same.err());
+        let other = pubsub::<Spat, TxMeta>(&node, "bsm", Role::Opener, 2, 2, 4);
+        assert!(
+            matches!(other, Err(TransportError::Service { op: "opening", .. })),
+            "{other:?}"
+        );
+        let smaller = pubsub::<[u8; 8], TxMeta>(&node, "bsm", Role::Opener, 2, 2, 4);
+        assert!(smaller.is_err());
+        drop((made, same, node));
+        remove_domain_files(&run_id);
+    }
+}

@@ -158,31 +158,3 @@ fn sigint_stops_the_run_cleanly_with_a_valid_recording() {
 fn sigterm_stops_the_run_cleanly_with_a_valid_recording() {
     signal_stops_the_run_cleanly_with_a_valid_recording(libc::SIGTERM);
 }
-
-#[test]
-fn bench_measures_the_bare_barrier_and_the_full_emulator_side_by_side() {
-    let mut c = plant();
-    c.args(["bench", "--cars", "16", "--reps", "1", "--sim-s", "2"]);
-    let o = run_with_timeout(c, Duration::from_secs(120));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let text = String::from_utf8(o.stdout).unwrap();
-    let rows: Vec<Vec<&str>> = text
-        .lines()
-        .filter(|l| l.starts_with("| 16 |"))
-        .map(|l| l.split('|').map(str::trim).collect())
-        .collect();
-    assert_eq!(rows.len(), 3, "{text}");
-    let modes: Vec<&str> = rows.iter().map(|r| r[3]).collect();
-    assert_eq!(
-        modes,
-        ["bare barrier", "full, recording on", "full, recording off"]
-    );
-    for r in &rows {
-        // Median tick time: a positive number of microseconds.
-        let median: f64 = r[4].split('/').nth(1).unwrap().trim().parse().unwrap();
-        assert!(median > 0.0, "{r:?}");
-    }
-    // The full emulator costs more than waking the processes alone.
-    let ratio: f64 = rows[1][11].parse().unwrap();
-    assert!(ratio > 1.0, "{text}");
-}

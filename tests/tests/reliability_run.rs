@@ -347,3 +347,105 @@ fn malformed_bsms_are_rejected_counted_and_never_acted_on() {
             && (10.0..11.5).contains(&e["t_s"].as_f64().unwrap())
     }));
 }
+
+#[test]
+fn malformed_spat_map_and_plans_from_the_rsu_are_rejected_and_never_acted_on() {
+    let dir = tempfile::tempdir().unwrap();
+    // From 5 s to 12 s everything the RSU sends is corrupt: NaN phase times or an
+    // unknown phase state, a NaN stop line or a wrong lane count, NaN planned
+    // arrivals or a lane the road does not have.
+    let faults = dir.path().join("malformed_rsu.toml");
+    std::fs::write(
+        &faults,
+        "[[scheduled]]\nkind = \"malformed\"\nsender = \"rsu\"\nfrom_s = 5.0\nto_s = 12.0\n",
+    )
+    .unwrap();
+    let out = dir.path().join("malformed_rsu.mcap");
+    let o = wait_out(spawn_plant(
+        &[
+            "run",
+            "--policy",
+            "coop",
+            "--faults",
+            faults.to_str().unwrap(),
+        ],
+        &out,
+    ));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let mut c = plant();
+    c.args(["inspect", "dump", "--topic", "/channel/decisions"])
+        .arg(&out);
+    let o = run_with_timeout(c, LIMIT);
+    // Per class (spat, map, plan): rejected and delivered in the window, delivered
+    // outside it.
+    let mut rejected = [0u64; 4];
+    let mut delivered_inside = [0u64; 4];
+    let mut delivered_outside = [0u64; 4];
+    for l in String::from_utf8(o.stdout).unwrap().lines() {
+        let d: Value = serde_json::from_str(l).unwrap();
+        let d = &d["msg"];
+        if d["sender"] != shared::msg::RSU_ID {
+            continue;
+        }
+        let class = d["class"].as_u64().unwrap() as usize;
+        let sent_k = d["sent_k"].as_u64().unwrap();
+        let inside = (500..1200).contains(&sent_k);
+        match (inside, d["delivered"] == 1) {
+            (true, true) => delivered_inside[class] += 1,
+            (true, false) => {
+                assert_eq!(d["reason"], 6, "dropped as malformed: {d}");
+                rejected[class] += 1;
+            }
+            (false, true) => delivered_outside[class] += 1,
+            // Outside the fault, the RSU's real messages pass every check.
+            (false, false) => assert_ne!(d["reason"], 6, "a good message refused: {d}"),
+        }
+    }
+    assert_eq!(
+        delivered_inside, [0; 4],
+        "a malformed message was delivered"
+    );
+    // SPaT at 10 Hz and MAP at 1 Hz for 7 s, to each of 16 cars; plan entries once a
+    // second, each to its own car.
+    assert!(rejected[1] >= 70 * 16, "{rejected:?}");
+    assert!(rejected[2] >= 7 * 16, "{rejected:?}");
+    assert!(rejected[3] >= 7 * 10, "{rejected:?}");
+    assert!(delivered_outside[1] > 0 && delivered_outside[3] > 0);
+
+    // The cars treated the RSU as silent: the cluster leaders, without SPaT for 2 s,
+    // braked for the line, and went back to their approach once SPaT was good again.
+    let ev = events(&out);
+    let change = |car: u64, to: &str, reason: &str, within: (f64, f64)| {
+        ev.iter().any(|e| {
+            let m = &e["msg"];
+            let t = e["t_s"].as_f64().unwrap();
+            m["kind"] == "mode_change"
+                && m["car"] == car
+                && m["to"] == to
+                && m["reason"] == reason
+                && (within.0..within.1).contains(&t)
+        })
+    };
+    for car in [1, 16] {
+        assert!(
+            change(car, "stop_at_line", "spat_lost", (6.9, 7.3)),
+            "car {car}"
+        );
+        assert!(
+            change(car, "eco_approach", "nominal", (12.0, 13.5)),
+            "car {car}"
+        );
+    }
+    let m = metrics_json(&out);
+    let t = &m["totals"];
+    assert_eq!(t["collisions"], 0, "{t}");
+    assert_eq!(t["red_light_violations"], 0, "{t}");
+    assert_eq!(t["finished"], 16, "{t}");
+    assert_eq!(
+        m["channel"]["dropped"]["malformed"],
+        rejected.iter().sum::<u64>(),
+        "{}",
+        m["channel"]
+    );
+}

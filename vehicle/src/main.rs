@@ -44,10 +44,6 @@ struct Args {
     bare: bool,
 }
 
-/// The sender id a `malformed` fault puts on every other BSM: not a car of any fleet
-/// (fleet ids are below it) and not the RSU's.
-const MALFORMED_SENDER_ID: u32 = 0xDEAD_BEEF;
-
 fn main() -> Result<()> {
     shared::transport::private_files_from_now_on();
     let args = Args::parse();
@@ -148,6 +144,20 @@ fn main() -> Result<()> {
             }
             due
         };
+        // A malformed message is rejected before the channel decides anything (its
+        // per-link state exists only for real senders), and never reaches the
+        // controller.
+        let reject = |class, sender, seq, sent_k, meta: TxMeta| {
+            let h = Heard {
+                class,
+                sender,
+                seq,
+                sent_k,
+                sender_true_x_m: meta.true_x_m,
+                receiver_true_x_m: my_x_m,
+            };
+            shared::radio::malformed(&h, me)
+        };
         transport::drain_air(&bsm_sub, "bsm", |meta, b| {
             if b.id != me {
                 air_bsm.hold(b.k + 1, (meta, b));
@@ -167,18 +177,8 @@ fn main() -> Result<()> {
             }
         })?;
         air_bsm.release_due(k, |(meta, b)| {
-            // A malformed BSM is rejected before the channel decides anything, and
-            // never reaches the controller.
             if shared::radio::check_bsm(&b, &fleet_ids, me, lanes).is_err() {
-                let h = Heard {
-                    class: MsgClass::Bsm,
-                    sender: b.id,
-                    seq: b.msg_cnt,
-                    sent_k: b.k,
-                    sender_true_x_m: meta.true_x_m,
-                    receiver_true_x_m: my_x_m,
-                };
-                rejected.push(shared::radio::malformed(&h, me));
+                rejected.push(reject(MsgClass::Bsm, b.id, b.msg_cnt, b.k, meta));
                 return;
             }
             if let Some(due) = decide(MsgClass::Bsm, b.id, b.msg_cnt, b.k, meta) {
@@ -186,16 +186,28 @@ fn main() -> Result<()> {
             }
         });
         air_spat.release_due(k, |(meta, s)| {
+            if shared::radio::check_spat(&s).is_err() {
+                rejected.push(reject(MsgClass::Spat, RSU_ID, s.msg_cnt, s.k, meta));
+                return;
+            }
             if let Some(due) = decide(MsgClass::Spat, RSU_ID, s.msg_cnt, s.k, meta) {
                 spat_hold.hold(due, s);
             }
         });
         air_map.release_due(k, |(meta, m)| {
+            if shared::radio::check_map(&m, lanes).is_err() {
+                rejected.push(reject(MsgClass::Map, RSU_ID, m.msg_cnt, m.k, meta));
+                return;
+            }
             if let Some(due) = decide(MsgClass::Map, RSU_ID, m.msg_cnt, m.k, meta) {
                 map_hold.hold(due, m);
             }
         });
         air_plan.release_due(k, |(meta, e)| {
+            if shared::radio::check_plan_entry(&e, &fleet_ids, lanes).is_err() {
+                rejected.push(reject(MsgClass::Plan, RSU_ID, e.k as u32, e.k, meta));
+                return;
+            }
             if let Some(due) = decide(MsgClass::Plan, RSU_ID, e.k as u32, e.k, meta) {
                 plan_hold.hold(due, e);
             }
@@ -231,12 +243,7 @@ fn main() -> Result<()> {
                 .plan()
                 .gps_error_m(args.seed, me, msg_cnt, tick.t_s);
             if radio.channel().plan().malformed_at(me, tick.t_s) {
-                if msg_cnt % 2 == 1 {
-                    bsm.x_m = f64::NAN;
-                    bsm.speed_mps = f64::NAN;
-                } else {
-                    bsm.id = MALFORMED_SENDER_ID;
-                }
+                shared::radio::corrupt_bsm(&mut bsm, msg_cnt);
             }
             transport::send_air(&bsm_pub, TxMeta { true_x_m }, bsm, "bsm")?;
         }

@@ -1,0 +1,37 @@
+//! `plant bench` for real: the bare barrier and the full emulator side by side. Alone
+//! in its test binary, since tests running beside it would load the two cores and
+//! make its one short repetition meaningless (cargo runs test binaries one at a time).
+
+mod common;
+
+use std::time::Duration;
+
+use common::*;
+
+#[test]
+fn bench_measures_the_bare_barrier_and_the_full_emulator_side_by_side() {
+    let mut c = plant();
+    c.args(["bench", "--cars", "16", "--reps", "1", "--sim-s", "2"]);
+    let o = run_with_timeout(c, Duration::from_secs(120));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8(o.stdout).unwrap();
+    let rows: Vec<Vec<&str>> = text
+        .lines()
+        .filter(|l| l.starts_with("| 16 |"))
+        .map(|l| l.split('|').map(str::trim).collect())
+        .collect();
+    assert_eq!(rows.len(), 3, "{text}");
+    let modes: Vec<&str> = rows.iter().map(|r| r[3]).collect();
+    assert_eq!(
+        modes,
+        ["bare barrier", "full, recording on", "full, recording off"]
+    );
+    for r in &rows {
+        // Median tick time: a positive number of microseconds.
+        let median: f64 = r[4].split('/').nth(1).unwrap().trim().parse().unwrap();
+        assert!(median > 0.0, "{r:?}");
+    }
+    // The full emulator costs more than waking the processes alone.
+    let ratio: f64 = rows[1][11].parse().unwrap();
+    assert!(ratio > 1.0, "{text}");
+}
