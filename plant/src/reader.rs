@@ -79,6 +79,10 @@ pub enum Item<'a> {
     Message(&'a mcap::Message<'static>),
 }
 
+/// The longest record we accept: the recorder writes chunks of about 1 MiB and
+/// nothing longer, so a longer one is damage.
+pub const RECORD_LIMIT_BYTES: usize = 256 << 20;
+
 /// Read buffer size: the reader asks for what it needs; this caps a single read.
 const READ_BYTES: usize = 1 << 20;
 
@@ -116,11 +120,42 @@ pub fn open(path: &Path) -> Result<(File, u64), ReadError> {
     Ok((file, len))
 }
 
+/// `text` with control characters escaped: a damaged file's names (of topics,
+/// schemas) can hold any byte, and a warning must not write them to a terminal.
+pub fn printable(text: &str) -> String {
+    text.chars()
+        .flat_map(|c| {
+            let esc: Vec<char> = if c.is_control() {
+                c.escape_default().collect()
+            } else {
+                vec![c]
+            };
+            esc
+        })
+        .collect()
+}
+
 /// One pass over `path`: `on_item` sees every metadata record and message in file
 /// order (our recorder writes them in log-time order). `on_item` returns false to stop
 /// early (the ending is then `Complete`). Errors of `on_item` stop the pass and are
-/// returned as they are.
+/// returned with the file named.
 pub fn for_each(
+    path: &Path,
+    mut on_item: impl FnMut(Item<'_>) -> anyhow::Result<bool>,
+) -> anyhow::Result<Ending> {
+    for_each_unnamed(path, |item| {
+        on_item(item).map_err(|e| {
+            let text = printable(&format!("{e:#}"));
+            if text.contains(&path.display().to_string()) {
+                anyhow::anyhow!(text)
+            } else {
+                anyhow::anyhow!("{}: {text}", path.display())
+            }
+        })
+    })
+}
+
+fn for_each_unnamed(
     path: &Path,
     mut on_item: impl FnMut(Item<'_>) -> anyhow::Result<bool>,
 ) -> anyhow::Result<Ending> {
@@ -132,6 +167,9 @@ pub fn for_each(
         LinearReaderOptions::default()
             .with_validate_chunk_crcs(true)
             .with_prevalidate_chunk_crcs(true)
+            // A damaged length field must not make the reader buffer the world (or
+            // overflow: mcap 0.26 panics on a record length near 2^64 without a limit).
+            .with_record_length_limit(RECORD_LIMIT_BYTES)
             .with_emit_chunks(false),
     );
     let mut channels = mcap::read::ChannelAccumulator::<'static>::default();
@@ -141,7 +179,7 @@ pub fn for_each(
     let cut = |fed: u64, problem: String, last: Option<u64>| Ending::CutShort {
         at_byte: fed.min(file_bytes),
         file_bytes,
-        problem,
+        problem: printable(&problem),
         last_log_time_ns: last,
     };
     loop {
@@ -263,7 +301,8 @@ pub fn run_fleet(path: &Path) -> anyhow::Result<Fleet> {
     let toml = meta.get("fleet_toml").ok_or_else(|| {
         anyhow::anyhow!("{}: the run metadata lacks `fleet_toml`", path.display())
     })?;
-    Fleet::from_toml_str(toml, "<recording metadata>").map_err(|e| anyhow::anyhow!("{e}"))
+    Fleet::from_toml_str(toml, "<recording metadata>")
+        .map_err(|e| anyhow::anyhow!("{}: the fleet in its run metadata: {e}", path.display()))
 }
 
 #[cfg(test)]
