@@ -27,6 +27,7 @@ fn write_recording(path: &Path, target_bytes: u64) -> (u64, f64) {
         red_s: 30.0,
         green_s: 15.0,
         yellow_s: 3.0,
+        gap_m: (20.0, 45.0),
     })
     .expect("a generated fleet");
     let ids: Vec<u32> = fleet.cars.iter().map(|c| c.id).collect();

@@ -69,6 +69,7 @@ fn fleet_of(cars: usize) -> Result<Fleet> {
         red_s: 30.0,
         green_s: 15.0,
         yellow_s: 3.0,
+        gap_m: (20.0, 45.0),
     })
     .map_err(|e| anyhow::anyhow!("generating {cars} cars: {e}"))
 }

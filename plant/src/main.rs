@@ -173,6 +173,11 @@ enum FleetCmd {
         green: f64,
         #[arg(long, default_value_t = 3.0)]
         yellow: f64,
+        /// Distance (m, front to front) between consecutive cars of a lane, drawn
+        /// uniformly from MIN,MAX. Gaps of kilometres spread arrivals over an hour
+        /// (the soak benchmark).
+        #[arg(long, value_name = "MIN,MAX", default_value = "20,45", value_parser = parse_gap)]
+        gap_m: (f64, f64),
         /// Where to write it (default: standard output).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -361,6 +366,7 @@ fn main() -> ExitCode {
                     red,
                     green,
                     yellow,
+                    gap_m,
                     out,
                 },
         } => fleet_gen(
@@ -371,6 +377,7 @@ fn main() -> ExitCode {
                 red_s: red,
                 green_s: green,
                 yellow_s: yellow,
+                gap_m,
             },
             out,
         ),
@@ -711,6 +718,25 @@ fn inspect_export(file: &Path, dir: &Path) -> ExitCode {
         }
         Err(e) => failure(e),
     }
+}
+
+/// `MIN,MAX` gap in metres: finite, 0 < MIN <= MAX.
+fn parse_gap(text: &str) -> Result<(f64, f64), String> {
+    let (lo, hi) = text
+        .split_once(',')
+        .ok_or_else(|| format!("`{text}`: expected MIN,MAX in metres, e.g. 20,45"))?;
+    let num = |t: &str| {
+        t.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && *v > 0.0)
+            .ok_or_else(|| format!("`{t}` is not a positive number of metres"))
+    };
+    let (lo, hi) = (num(lo)?, num(hi)?);
+    if lo > hi {
+        return Err(format!("MIN {lo} is larger than MAX {hi}"));
+    }
+    Ok((lo, hi))
 }
 
 fn fleet_gen(opts: plant::fleetgen::GenOptions, out: Option<PathBuf>) -> ExitCode {

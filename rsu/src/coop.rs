@@ -3,13 +3,16 @@
 //!
 //! ## When plans are made and revised
 //!
-//! - **A car enters range**: the first BSM of a car the RSU has not planned yet
+//! - **A car enters range**: the first BSM of a car the last plan did not consider
 //!   triggers a new plan of every car still approaching (new `plan_id`).
 //! - **A car cannot keep its slot**: when a planned car's earliest arrival (Eq. 2-8,
 //!   from its latest BSM) falls after the end of its cluster's green, so that it can
 //!   no longer pass in it, the RSU plans again. A car that is late but still makes
 //!   its green keeps the plan: its followers follow it, and replanning a string
 //!   seconds before the line would only shuffle roles.
+//! - **A green comes within the horizon** (the RSU knows `WINDOWS_AHEAD` greens) while
+//!   a car is unplanned because no known green could take it: it is planned then,
+//!   not on every tick before (on a long road most cars are that far).
 //! - Otherwise the current plan is re-broadcast every [`REBROADCAST_S`], so that a
 //!   car that missed it (loss, a late joiner) gets it.
 //!
@@ -39,7 +42,15 @@ pub struct CoopPlanner {
     step_s: f64,
     plan_id: u32,
     clusters: Vec<Cluster>,
-    planned: Vec<u32>,
+    /// Per planned car (sorted by id): the end of its cluster's green.
+    green_end: Vec<(u32, f64)>,
+    /// Cars the last plan was made from (sorted), planned or left out for want of a
+    /// known green window.
+    considered: Vec<u32>,
+    /// Index of the last green window the last plan could use.
+    horizon: Option<u32>,
+    /// This tick's observations (kept to reuse the allocation).
+    obs: Vec<CarObs>,
     last_sent_s: f64,
 }
 
@@ -57,15 +68,22 @@ impl CoopPlanner {
                 realistic: true,
             },
             stop_line_m: fleet.road.stop_line_m,
-            registry: fleet
-                .cars
-                .iter()
-                .map(|c| (c.id, c.params.antenna_to_front_m, c.params.clone()))
-                .collect(),
+            registry: {
+                let mut r: Vec<_> = fleet
+                    .cars
+                    .iter()
+                    .map(|c| (c.id, c.params.antenna_to_front_m, c.params.clone()))
+                    .collect();
+                r.sort_by_key(|e| e.0);
+                r
+            },
             step_s,
             plan_id: 0,
             clusters: Vec::new(),
-            planned: Vec::new(),
+            green_end: Vec::with_capacity(fleet.cars.len()),
+            considered: Vec::with_capacity(fleet.cars.len()),
+            horizon: None,
+            obs: Vec::with_capacity(fleet.cars.len()),
             last_sent_s: f64::NEG_INFINITY,
         }
     }
@@ -77,7 +95,8 @@ impl CoopPlanner {
     /// The car as its BSM describes it, moved on to `t_s` at its reported speed (the
     /// BSM is up to a BSM period plus the latency old).
     fn observe(&self, b: &Bsm, t_s: f64) -> Option<CarObs> {
-        let (_, l_f, p) = self.registry.iter().find(|r| r.0 == b.id)?;
+        let at = self.registry.binary_search_by_key(&b.id, |r| r.0).ok()?;
+        let (_, l_f, p) = &self.registry[at];
         let age_s = (t_s - b.k as f64 * self.step_s).max(0.0);
         Some(CarObs {
             id: b.id,
@@ -102,39 +121,54 @@ impl CoopPlanner {
     ) {
         // Cars too close to stop before the line are committed to crossing now: they
         // keep the slot they have and are not planned again.
-        let obs: Vec<CarObs> = heard
-            .iter()
-            .filter_map(|b| self.observe(b, t_s))
-            .filter(|c| !committed(c))
-            .collect();
+        let mut obs = std::mem::take(&mut self.obs);
+        obs.clear();
+        obs.extend(
+            heard
+                .iter()
+                .filter_map(|b| self.observe(b, t_s))
+                .filter(|c| !committed(c)),
+        );
         let approaching = || obs.iter().filter(|c| c.d0_m > 0.0);
-        let newcomer = approaching().any(|c| !self.planned.contains(&c.id));
+        let newcomer = approaching().any(|c| self.considered.binary_search(&c.id).is_err());
         let slipped = approaching().any(|c| {
             self.green_end_of(c.id).is_some_and(|g_e| {
                 crate::planner::earliest_arrival_s(t_s, c, &self.params) > g_e + GreenWindow::EPS_S
             })
         });
-        if newcomer || slipped {
+        // A car left out for want of a known window is planned once a new window
+        // comes within the horizon.
+        let horizon = windows.last().map(|w| w.index);
+        let unplanned = approaching().any(|c| self.green_end_of(c.id).is_none());
+        let further = unplanned && horizon > self.horizon;
+        if newcomer || slipped || further {
             self.clusters = plan_clusters(t_s, &obs, windows, &self.params);
-            self.planned = self
-                .clusters
-                .iter()
-                .flat_map(|c| c.slots.iter().map(|s| s.id))
-                .collect();
+            self.green_end.clear();
+            for c in &self.clusters {
+                self.green_end
+                    .extend(c.slots.iter().map(|s| (s.id, c.window.end_s)));
+            }
+            self.green_end.sort_by_key(|e| e.0);
+            self.considered.clear();
+            self.considered.extend(approaching().map(|c| c.id));
+            self.considered.sort_unstable();
+            self.horizon = horizon;
             self.plan_id += 1;
         } else if t_s - self.last_sent_s < REBROADCAST_S - 1e-9 || self.clusters.is_empty() {
+            self.obs = obs;
             return;
         }
+        self.obs = obs;
         self.last_sent_s = t_s;
         self.entries(k, out);
     }
 
     /// End of the green window the car is planned into.
     fn green_end_of(&self, id: u32) -> Option<f64> {
-        self.clusters
-            .iter()
-            .find(|c| c.slots.iter().any(|s| s.id == id))
-            .map(|c| c.window.end_s)
+        self.green_end
+            .binary_search_by_key(&id, |e| e.0)
+            .ok()
+            .map(|i| self.green_end[i].1)
     }
 
     fn entries(&self, k: u64, out: &mut Vec<PlanEntry>) {

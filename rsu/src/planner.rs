@@ -3,7 +3,8 @@
 //! - earliest arrival of every car (Eq. 2-8, [`shared::arrival`]);
 //! - initial clustering by green window (Eq. 1, every window ahead: paper-notes 1);
 //! - intra-cluster sequencing on all lanes (Eq. 9-16): an exact search, optimal for
-//!   the objective of Eq. 10 (paper-notes 3);
+//!   the objective of Eq. 10 (paper-notes 3), bounded for clusters far larger than
+//!   the paper's (below);
 //! - the cluster cut (Eq. 17-18): cars whose planned arrival falls after the green's
 //!   end go to the next green's cluster, recursively (paper-notes 5).
 //!
@@ -32,6 +33,15 @@
 //! lane's last arrival and on cost than another with the same conflict window are
 //! dropped (they can never lead to a better plan). The result is the exact optimum;
 //! `tests` compare it with exhaustive enumeration on random instances.
+//!
+//! The undominated states grow with the cars of a cluster and the lanes: on the paper
+//! fleet (16 cars, 2 lanes) a few dozen, on a 15 s green of a 4-lane road with 60 cars
+//! tens of thousands, which made the RSU miss its tick. So the search carries at most
+//! [`SEQUENCE_BEAM`] of them from one car to the next, the cheapest so far (a beam
+//! search): below that bound, which the paper's clusters never reach (a test checks),
+//! the plan is the exact optimum; above it, the best plan the beam found (and if
+//! every partial plan it kept were to dead-end under Eq. 14, every car in its lane,
+//! which is always feasible).
 
 use shared::arrival::{
     STRING_APPROACH_DECEL_MPS2, earliest_time_to_arrival, earliest_time_to_arrival_at_speed,
@@ -148,10 +158,42 @@ pub struct Obstacle {
     pub d0_m: f64,
 }
 
+/// Most partial plans the sequencing search carries from one car to the next.
+pub const SEQUENCE_BEAM: usize = 512;
+
 /// Optimal sequence of `cars` (Eq. 9-16 under the readings in the module docs).
 /// Returns one slot per car, in the input order, or None if no plan satisfies Eq. 14
 /// (never the case: keeping every car in its lane always does).
 pub fn sequence(cars: &[SeqCar], obstacles: &[Obstacle], params: &PlanParams) -> Option<Vec<Slot>> {
+    match sequence_within(cars, obstacles, params, SEQUENCE_BEAM) {
+        (Some(slots), _) => Some(slots),
+        (None, true) => Some(own_lanes(cars, params)),
+        (None, false) => None,
+    }
+}
+
+/// Every car stays in its lane, in road order.
+fn own_lanes(cars: &[SeqCar], params: &PlanParams) -> Vec<Slot> {
+    let mut order: Vec<usize> = (0..cars.len()).collect();
+    order.sort_by(|&a, &b| {
+        cars[a]
+            .d0_m
+            .total_cmp(&cars[b].d0_m)
+            .then(cars[a].id.cmp(&cars[b].id))
+    });
+    let choice: Vec<u8> = order.iter().map(|&i| cars[i].lane as u8).collect();
+    slots_from_choice(cars, &order, &choice, params)
+}
+
+/// [`sequence`] with a beam of `beam` partial plans; also says whether the beam was
+/// ever full (if not, the plan is the exact optimum).
+pub fn sequence_within(
+    cars: &[SeqCar],
+    obstacles: &[Obstacle],
+    params: &PlanParams,
+    beam: usize,
+) -> (Option<Vec<Slot>>, bool) {
+    let mut bounded = false;
     let mut order: Vec<usize> = (0..cars.len()).collect();
     order.sort_by(|&a, &b| {
         cars[a]
@@ -206,50 +248,67 @@ pub fn sequence(cars: &[SeqCar], obstacles: &[Obstacle], params: &PlanParams) ->
                 next.push(s);
             }
         }
-        // Prune dominated states among those with the same Eq. 14 window.
-        let window_start = order[pos + 1..]
-            .first()
-            .map(|&n| cars[n].d0_m - params.d_min_h_m);
-        let key = |s: &State| -> Vec<(u8, bool)> {
-            let Some(ws) = window_start else {
-                return Vec::new();
-            };
-            (0..=pos)
-                .filter(|&j| cars[order[j]].d0_m > ws)
-                .map(|j| (s.choice[j], s.choice[j] as usize != cars[order[j]].lane))
-                .collect()
+        // Prune dominated states among those with the same Eq. 14 window: the lanes
+        // of the cars still close enough to the next car to conflict with it. Cars
+        // are taken front to back, so that window is a suffix of `choice`.
+        let w0 = match order.get(pos + 1) {
+            Some(&n) => {
+                let ws = cars[n].d0_m - params.d_min_h_m;
+                (0..=pos)
+                    .find(|&j| cars[order[j]].d0_m > ws)
+                    .unwrap_or(pos + 1)
+            }
+            None => pos + 1,
+        };
+        fn window_of(s: &State, w0: usize) -> &[u8] {
+            &s.choice[w0..]
+        }
+        let by_cost = |a: &State, b: &State| {
+            cost_cmp(a.sum, a.changes, a.lane_sum, b.sum, b.changes, b.lane_sum)
+                .then_with(|| a.choice.cmp(&b.choice))
         };
         next.sort_by(|a, b| {
-            key(a).cmp(&key(b)).then(cost_cmp(
-                a.sum, a.changes, a.lane_sum, b.sum, b.changes, b.lane_sum,
-            ))
+            window_of(a, w0)
+                .cmp(window_of(b, w0))
+                .then_with(|| by_cost(a, b))
         });
-        let mut kept: Vec<State> = Vec::new();
-        let mut kept_keys: Vec<Vec<(u8, bool)>> = Vec::new();
+        let mut kept: Vec<State> = Vec::with_capacity(next.len());
+        let mut group_start = 0;
         for s in next {
-            let k = key(&s);
-            let dominated = kept.iter().zip(&kept_keys).any(|(o, ok)| {
-                *ok == k
-                    && o.last.iter().zip(&s.last).all(|(a, b)| *a <= *b + 1e-9)
-                    && cost_cmp(o.sum, o.changes, o.lane_sum, s.sum, s.changes, s.lane_sum)
-                        != std::cmp::Ordering::Greater
-            });
+            if kept
+                .last()
+                .is_some_and(|k| window_of(k, w0) != window_of(&s, w0))
+            {
+                group_start = kept.len();
+            }
+            // Sorted by cost inside a group: a kept state costs no more than `s`.
+            let dominated = kept[group_start..]
+                .iter()
+                .any(|o| o.last.iter().zip(&s.last).all(|(a, b)| *a <= *b + 1e-9));
             if !dominated {
-                kept_keys.push(k);
                 kept.push(s);
             }
         }
+        // The bound: beyond `SEQUENCE_BEAM` undominated partial plans, keep the
+        // cheapest. Never reached by the paper's clusters (the search is then exact);
+        // it keeps a 60-car green on 4 lanes to milliseconds.
+        if kept.len() > beam.max(1) {
+            kept.sort_by(by_cost);
+            kept.truncate(beam.max(1));
+            bounded = true;
+        }
         states = kept;
         if states.is_empty() {
-            return None;
+            return (None, bounded);
         }
     }
 
     let best = states.into_iter().min_by(|a, b| {
         cost_cmp(a.sum, a.changes, a.lane_sum, b.sum, b.changes, b.lane_sum)
             .then_with(|| a.choice.cmp(&b.choice))
-    })?;
-    Some(slots_from_choice(cars, &order, &best.choice, params))
+    });
+    let slots = best.map(|b| slots_from_choice(cars, &order, &b.choice, params));
+    (slots, bounded)
 }
 
 /// Lexicographic cost: total arrival time (to a nanosecond), lane changes, lane sum.
@@ -621,6 +680,102 @@ mod tests {
                 "{s:?} after {p:?}"
             );
         }
+    }
+
+    /// The paper fleet's 16 cars, released at the first green (27 s) or their earliest
+    /// arrival: the sequencing search never fills its beam, so it is exact there.
+    #[test]
+    fn the_paper_fleet_never_reaches_the_sequencing_bound() {
+        let p = paper_params();
+        let cars: Vec<SeqCar> = paper_cars()
+            .iter()
+            .map(|c| SeqCar {
+                id: c.id,
+                lane: c.lane,
+                d0_m: c.d0_m,
+                release_s: earliest_arrival_s(0.0, c, &p).max(27.0),
+            })
+            .collect();
+        let (slots, bounded) = sequence_within(&cars, &[], &p, SEQUENCE_BEAM);
+        assert!(slots.is_some());
+        assert!(!bounded);
+        // A beam far too small for it is reached, and still gives a feasible plan.
+        let (slots, bounded) = sequence_within(&cars, &[], &p, 2);
+        assert!(bounded && slots.is_some());
+    }
+
+    /// A 60-car green on 4 lanes, beyond any exact search: the beam gives a plan that
+    /// meets Eq. 11-15, no worse than the plan of a much wider beam by more than a
+    /// few headways, and no worse than every car staying in its lane.
+    #[test]
+    fn a_large_cluster_is_planned_within_the_bound() {
+        let mut rng = Rng(0x5151_2727_0042_0001);
+        let p = PlanParams {
+            lanes: 4,
+            ..paper_params()
+        };
+        let mut next_d = [40.0, 45.0, 50.0, 55.0];
+        let cars: Vec<SeqCar> = (0..60)
+            .map(|i| {
+                let lane = (rng.next() * 4.0) as usize % 4;
+                let d = next_d[lane];
+                next_d[lane] += 8.0 + rng.next() * 30.0;
+                SeqCar {
+                    id: i + 1,
+                    lane,
+                    d0_m: d,
+                    release_s: 27.0
+                        + if rng.next() < 0.5 {
+                            0.0
+                        } else {
+                            rng.next() * 10.0
+                        },
+                }
+            })
+            .collect();
+        let (slots, bounded) = sequence_within(&cars, &[], &p, SEQUENCE_BEAM);
+        assert!(bounded, "the instance is meant to exceed the beam");
+        let slots = slots.expect("a plan");
+        let sum = |s: &[Slot]| s.iter().map(|x| x.t_arr_s).sum::<f64>();
+        let own = own_lanes(&cars, &p);
+        assert!(
+            sum(&slots) <= sum(&own) + 1e-6,
+            "{} vs own lanes {}",
+            sum(&slots),
+            sum(&own)
+        );
+        let (wide, _) = sequence_within(&cars, &[], &p, 8 * SEQUENCE_BEAM);
+        let wide = wide.expect("a plan");
+        assert!(
+            sum(&slots) <= sum(&wide) + 3.0 * p.headway_s,
+            "{} vs {}",
+            sum(&slots),
+            sum(&wide)
+        );
+        let cluster = Cluster {
+            window: GreenWindow {
+                index: 0,
+                start_s: 27.0,
+                end_s: 1e9,
+                yellow_s: 0.0,
+            },
+            slots,
+            leader: 0,
+            headway_s: p.headway_s,
+        };
+        let obs: Vec<CarObs> = cars
+            .iter()
+            .map(|c| CarObs {
+                id: c.id,
+                lane: c.lane,
+                d0_m: c.d0_m,
+                v_mps: 10.0,
+                a_max_mps2: 3.5,
+                d_max_mps2: 3.5,
+                jerk_max_mps3: 2.0,
+            })
+            .collect();
+        assert_plan_satisfies_constraints(&cluster, &obs, &p);
     }
 
     /// Eq. 11-15 on a cluster: one slot per car (11), positions unique (12), headways
