@@ -94,6 +94,7 @@ fn one(fleet: &Fleet, mode: Mode, opts: &BenchOptions, dir: &Path) -> Result<Sam
     o.duration_s = Some(sim_s);
     o.record = mode == Mode::Full;
     o.bare = mode == Mode::Bare;
+    o.time_ticks = true;
     let cpu0 = cpu_s();
     let t0 = Instant::now();
     let r = run(o)?;

@@ -486,6 +486,7 @@ fn run(
         on_node_failure,
         record: true,
         bare: false,
+        time_ticks: false,
     });
     match result {
         Ok(r) => {
@@ -557,6 +558,7 @@ fn compare(
             on_node_failure: Default::default(),
             record: true,
             bare: false,
+            time_ticks: false,
         }) {
             Ok(r) => r,
             Err(e) => return failure(e),

@@ -79,7 +79,7 @@ pub enum Item<'a> {
     Message(&'a mcap::Message<'static>),
 }
 
-/// The longest record we accept: the recorder writes chunks of about 1 MiB and
+/// The longest record we accept: the recorder writes chunks of 4 MiB and
 /// nothing longer, so a longer one is damage.
 pub const RECORD_LIMIT_BYTES: usize = 256 << 20;
 
@@ -163,7 +163,7 @@ fn for_each_unnamed(
     let mut reader = LinearReader::new_with_options(
         // A chunk is checked against its CRC before any of its messages is given out:
         // a damaged chunk must not pass garbage on. So a chunk the file ends inside of
-        // is lost whole (the recorder's chunks hold about 1 MB, a few sim seconds).
+        // is lost whole (`record::CHUNK_BYTES` uncompressed: seconds of sim time).
         LinearReaderOptions::default()
             .with_validate_chunk_crcs(true)
             .with_prevalidate_chunk_crcs(true)

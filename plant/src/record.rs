@@ -79,6 +79,13 @@ pub struct Recorder {
 /// writer falls that far behind.
 const QUEUE_CAPACITY: usize = 1 << 16;
 
+/// Uncompressed bytes per chunk. The writer keeps one chunk index per chunk for the
+/// summary section (a few kB: an offset per channel), the one part of the plant's
+/// memory that grows with a run; 4 MiB chunks keep that to tens of MB for an hour of
+/// 64 cars. A recording cut short loses at most its last chunk (under a second of
+/// sim time at 64 cars, a few at 16).
+pub const CHUNK_BYTES: u64 = 4 << 20;
+
 impl Recorder {
     /// A recorder that records nothing (`plant bench` with recording off).
     pub fn disabled(path: &Path) -> Self {
@@ -150,7 +157,7 @@ fn schema_json<T: JsonSchema>() -> Vec<u8> {
 fn write_all(out: BufWriter<File>, info: &RunInfo, rx: Receiver<(u64, Record)>) -> Result<()> {
     let mut w = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
-        .chunk_size(Some(1 << 20))
+        .chunk_size(Some(CHUNK_BYTES))
         .profile("")
         .library(concat!("v2x-emulator plant ", env!("CARGO_PKG_VERSION")))
         .create(out)?;

@@ -66,6 +66,9 @@ pub struct RunOptions {
     /// barrier alone (children answer every tick at once, no physics, no channel).
     pub record: bool,
     pub bare: bool,
+    /// Keep the wall time of every tick in `RunResult::tick_wall_s` (benchmarks; 8
+    /// bytes a tick, so off for ordinary runs, whose memory must stay flat).
+    pub time_ticks: bool,
 }
 
 impl RunOptions {
@@ -85,6 +88,7 @@ impl RunOptions {
             on_node_failure: NodeFailure::Abort,
             record: true,
             bare: false,
+            time_ticks: false,
         }
     }
 }
@@ -371,7 +375,11 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     let mut ending = Ending::Complete;
     let mut k: u64 = 0;
     // Allocated once: the loop itself must not allocate (Performance issue).
-    let mut tick_wall_s: Vec<f64> = Vec::with_capacity(max_k.min(10_000_000) as usize + 1);
+    let mut tick_wall_s: Vec<f64> = if opts.time_ticks {
+        Vec::with_capacity(max_k.min(10_000_000) as usize + 1)
+    } else {
+        Vec::new()
+    };
     loop {
         let t_tick = Instant::now();
         let t_s = k as f64 * step_s;
@@ -460,7 +468,9 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
             break;
         }
         if opts.bare && signal.load(Ordering::Relaxed) == 0 {
-            tick_wall_s.push(t_tick.elapsed().as_secs_f64());
+            if opts.time_ticks {
+                tick_wall_s.push(t_tick.elapsed().as_secs_f64());
+            }
             k += 1;
             if k >= max_k {
                 break;
@@ -563,7 +573,9 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         for e in &events {
             recorder.record(k, Record::Event(e.clone()));
         }
-        tick_wall_s.push(t_tick.elapsed().as_secs_f64());
+        if opts.time_ticks {
+            tick_wall_s.push(t_tick.elapsed().as_secs_f64());
+        }
         k += 1;
         if let Some(pb) = &progress {
             pb.set_position(world.cars.iter().filter(|c| c.finished).count() as u64);

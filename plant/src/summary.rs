@@ -107,7 +107,12 @@ fn from_summary_section(path: &Path, bytes: u64) -> Result<Option<Indexed>> {
         return Ok(None);
     }
     let summary_start = u64::from_le_bytes(tail[9..17].try_into().expect("8 bytes"));
-    if summary_start == 0 || summary_start >= bytes - FOOTER_BYTES {
+    // Our summary sections hold a few kB; a damaged offset that makes one huge is
+    // answered by a scan instead of a buffer of that size.
+    if summary_start == 0
+        || summary_start >= bytes - FOOTER_BYTES
+        || bytes - FOOTER_BYTES - summary_start > crate::reader::RECORD_LIMIT_BYTES as u64
+    {
         return Ok(None);
     }
     let mut section = vec![0u8; (bytes - FOOTER_BYTES - summary_start) as usize];
@@ -142,7 +147,8 @@ fn from_summary_section(path: &Path, bytes: u64) -> Result<Option<Indexed>> {
             RUN_TOTALS_METADATA => &mut ix.totals,
             _ => continue,
         };
-        if length < 9 || offset + length > bytes {
+        // Damaged offsets must neither wrap around nor size a huge buffer.
+        if length < 9 || offset.checked_add(length).is_none_or(|end| end > bytes) {
             return Ok(None);
         }
         let mut rec = vec![0u8; length as usize];

@@ -197,6 +197,7 @@ fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
         on_node_failure: Default::default(),
         record: true,
         bare: false,
+        time_ticks: false,
     })
     .with_context(|| format!("run {} ({})", job.index, settings.join(" ")))?;
     if let Ending::Signalled(sig) = r.ending {
