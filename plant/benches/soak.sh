@@ -53,14 +53,11 @@ echo "run exit code $rc after $wall s of wall time"
 tail -3 "$out/run.log"
 "$plant" inspect summary "$out/soak.mcap"
 "$plant" inspect metrics "$out/soak.mcap" | head -40
-# Memory flat: compare the first and the last quarter of the samples (after the first
-# minute, when every process has its buffers).
-awk -F, 'NR > 1 && $1 >= 60 { n++; p[n] = $2; r[n] = $3; v[n] = $6 }
-    END {
-        q = int(n / 4); if (q < 1) { print "too few samples"; exit 1 }
-        for (i = 1; i <= q; i++) { p1 += p[i]; r1 += r[i]; v1 += v[i] }
-        for (i = n - q + 1; i <= n; i++) { p2 += p[i]; r2 += r[i]; v2 += v[i] }
-        printf "RSS, first quarter -> last quarter of %d samples (kB): plant %.0f -> %.0f, rsu %.0f -> %.0f, largest vehicle %.0f -> %.0f\n",
-            n, p1 / q, p2 / q, r1 / q, r2 / q, v1 / q, v2 / q
-    }' "$out/rss.csv"
+# Memory flat: compare the first and the last quarter of the samples taken while all
+# 64 vehicles run (after the first minute, when every process has its buffers). The
+# RSU and the vehicles may not grow by more than 5 % (+ 1 MB); the plant only by the
+# MCAP chunk index its writer keeps for the summary (about 4 kB per chunk, 6-7 kB per
+# MB of recording here), so by at most 10 kB per MB of recording written between the
+# two quarters.
+bash plant/benches/soak_check.sh "$out/rss.csv"
 exit "$rc"
