@@ -8,6 +8,11 @@ use plant::run::{Ending, RunOptions};
 use shared::faults::FaultPlan;
 use shared::fleet::Fleet;
 
+/// Counts heap allocations per thread, to check the lockstep loop allocates nothing
+/// per tick (`shared::alloc_count`).
+#[global_allocator]
+static ALLOC: shared::alloc_count::CountingAlloc = shared::alloc_count::CountingAlloc;
+
 #[derive(Parser, Debug)]
 #[command(
     name = "plant",

@@ -182,7 +182,14 @@ impl World {
             list.clear();
             list.extend((0..self.cars.len()).filter(|&i| self.cars[i].occupies(lane)));
             let cars = &self.cars;
-            list.sort_by(|&a, &b| cars[a].x_front_m.total_cmp(&cars[b].x_front_m));
+            // Unstable (no scratch buffer) with the index as tie-break: the same order
+            // every run.
+            list.sort_unstable_by(|&a, &b| {
+                cars[a]
+                    .x_front_m
+                    .total_cmp(&cars[b].x_front_m)
+                    .then(a.cmp(&b))
+            });
         }
     }
 

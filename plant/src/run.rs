@@ -380,6 +380,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     } else {
         Vec::new()
     };
+    let mut allocs = shared::alloc_count::TickAllocs::from_env("plant");
     loop {
         let t_tick = Instant::now();
         let t_s = k as f64 * step_s;
@@ -513,7 +514,9 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
                 bsms.push((i, b));
             }
         })?;
-        bsms.sort_by_key(|(i, b)| (b.k, *i));
+        // Sorting in place without a scratch buffer: a car sends one BSM a tick, so
+        // the key is unique.
+        bsms.sort_unstable_by_key(|(i, b)| (b.k, *i));
         spats.clear();
         transport::drain_air(&spat_sub, "spat", |_, s| spats.push(s))?;
         maps.clear();
@@ -522,8 +525,20 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         transport::drain_air(&plan_sub, "plan", |_, e| plans.push(e))?;
         decisions.clear();
         transport::drain(&decision_sub, "decisions", |d| decisions.push(d))?;
-        // Receivers run concurrently: record their decisions in an order of our own.
-        decisions.sort_by_key(|d| (d.receiver, d.class, d.sender, d.sent_k, d.seq));
+        // Receivers run concurrently: record their decisions in an order of our own
+        // (every field in the key, so that equal keys are equal decisions and the
+        // unstable, allocation-free sort is deterministic).
+        decisions.sort_unstable_by_key(|d| {
+            (
+                (d.receiver, d.class, d.sender, d.sent_k, d.seq),
+                (
+                    d.delivered,
+                    d.reason,
+                    d.latency_ticks,
+                    d.distance_m.to_bits(),
+                ),
+            )
+        });
 
         for (i, s) in sensed.iter().enumerate() {
             recorder.record(k, Record::Sensed(i, *s));
@@ -576,8 +591,11 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         if opts.time_ticks {
             tick_wall_s.push(t_tick.elapsed().as_secs_f64());
         }
+        allocs.tick_done(k, false);
         k += 1;
-        if let Some(pb) = &progress {
+        // The progress line is formatted once per 100 ticks (it allocates its text),
+        // and only when shown.
+        if let Some(pb) = progress.as_ref().filter(|_| k.is_multiple_of(100)) {
             pb.set_position(world.cars.iter().filter(|c| c.finished).count() as u64);
             pb.set_message(format!("t = {:.1} s", k as f64 * step_s));
         }
@@ -588,6 +606,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     if let Some(pb) = progress {
         pb.finish_and_clear();
     }
+    allocs.finish().context("writing the allocation report")?;
 
     // Stop tick: every child leaves its loop and exits by itself.
     let stop = Tick {

@@ -88,6 +88,11 @@ impl CoopPlanner {
         }
     }
 
+    /// Revision of the current plan (0: none yet).
+    pub fn plan_id(&self) -> u32 {
+        self.plan_id
+    }
+
     pub fn clusters(&self) -> &[Cluster] {
         &self.clusters
     }

@@ -15,7 +15,7 @@ pub const INTERSECTION_ID: u32 = 1;
 /// list), each with its start and min/max end time.
 pub fn spat_at(plan: &SignalPlan, k: u64, t_s: f64, msg_cnt: u32) -> Spat {
     let mut events = [MovementEvent::default(); SPAT_EVENTS];
-    for (slot, (state, start, end)) in events.iter_mut().zip(plan.events_from(t_s, SPAT_EVENTS)) {
+    for (slot, (state, start, end)) in events.iter_mut().zip(plan.events_after(t_s)) {
         *slot = MovementEvent {
             state: state.code(),
             _pad: [0; 7],

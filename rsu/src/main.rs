@@ -12,6 +12,11 @@ use shared::radio::{Heard, RadioReceiver};
 use shared::signal::GreenWindow;
 use shared::transport::{self, Domain, Lockstep, Role, RunServices, RunSize, TickWait};
 
+/// Counts heap allocations per thread, to check the lockstep loop allocates nothing
+/// per tick (`shared::alloc_count`).
+#[global_allocator]
+static ALLOC: shared::alloc_count::CountingAlloc = shared::alloc_count::CountingAlloc;
+
 #[derive(Parser, Debug)]
 struct Args {
     #[arg(long)]
@@ -89,9 +94,11 @@ fn main() -> Result<()> {
     let (mut spat_cnt, mut map_cnt) = (0u32, 0u32);
     let mut air_bsm: HoldBuffer<(TxMeta, Bsm)> = HoldBuffer::with_capacity(2 * size.vehicles + 8);
 
+    let mut allocs = shared::alloc_count::TickAllocs::from_env("rsu");
     // Stop tick or an orphaned child: leave the loop, drop the ports, exit.
     while let TickWait::Tick(tick) = lockstep.wait_tick()? {
         let k = tick.k;
+        let mut replanned = false;
         let mut failed = None;
         // A BSM sent in tick k is decided in tick k + 1, whichever tick it was read in.
         transport::drain_air(&bsm_sub, "bsm", |meta, b| {
@@ -153,12 +160,19 @@ fn main() -> Result<()> {
         }
         if let Some(p) = planner.as_mut() {
             windows.clear();
-            windows.extend(fleet.signal.green_windows_from(tick.t_s, WINDOWS_AHEAD));
+            windows.extend(
+                fleet
+                    .signal
+                    .green_windows_after(tick.t_s)
+                    .take(WINDOWS_AHEAD),
+            );
             // Cars are heard in arrival order; plan in id order so the plan does not
             // depend on it.
-            heard.sort_by_key(|b| b.id);
+            heard.sort_unstable_by_key(|b| b.id);
             plan_out.clear();
+            let plan_before = p.plan_id();
             p.step(k, tick.t_s, &heard, &windows, &mut plan_out);
+            replanned = p.plan_id() != plan_before;
             for (n, e) in plan_out.iter_mut().enumerate() {
                 if malformed {
                     shared::radio::corrupt_plan_entry(e, n as u32 + 1);
@@ -167,6 +181,10 @@ fn main() -> Result<()> {
             }
         }
         lockstep.done().context("signalling done")?;
+        // Planning anew (a car entered range, or lost its slot) is work per event,
+        // not per tick: counted apart.
+        allocs.tick_done(k, replanned);
     }
+    allocs.finish().context("writing the allocation report")?;
     Ok(())
 }

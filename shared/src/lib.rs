@@ -6,6 +6,7 @@
 //! `shared` knows no process and runs no loop: the `plant`, `rsu` and `vehicle`
 //! binaries are thin shells around what is here.
 
+pub mod alloc_count;
 pub mod arrival;
 pub mod channel;
 pub mod dynamics;

@@ -109,44 +109,52 @@ impl SignalPlan {
     /// The next `count` phase instances starting with the one holding `t_s`:
     /// (state, start, end).
     pub fn events_from(&self, t_s: f64, count: usize) -> Vec<(PhaseState, f64, f64)> {
-        let (mut i, mut start, mut end) = self.locate(t_s);
-        let mut out = Vec::with_capacity(count);
-        for _ in 0..count {
-            out.push((self.phases[i].state, start, end));
-            i = (i + 1) % self.phases.len();
-            start = end;
-            end = start + self.phases[i].duration_s;
-        }
-        out
+        self.events_after(t_s).take(count).collect()
+    }
+
+    /// [`events_from`](Self::events_from) without end and without a buffer.
+    pub fn events_after(&self, t_s: f64) -> impl Iterator<Item = (PhaseState, f64, f64)> + '_ {
+        let (i, start, end) = self.locate(t_s);
+        std::iter::successors(Some((i, start, end)), move |&(i, _, end)| {
+            let j = (i + 1) % self.phases.len();
+            Some((j, end, end + self.phases[j].duration_s))
+        })
+        .map(move |(i, start, end)| (self.phases[i].state, start, end))
     }
 
     /// Green windows that end at or after `t_s`, in order, `count` of them. The
     /// yellow of a window is the yellow phase directly after its green (0 if none).
     /// Indices count from the first window ending at or after t = 0.
     pub fn green_windows_from(&self, t_s: f64, count: usize) -> Vec<GreenWindow> {
-        let mut out = Vec::with_capacity(count);
-        if !self.phases.iter().any(|p| p.state == PhaseState::Green) {
-            return out;
-        }
-        let first = self.first_window_index_after(0.0);
-        let mut k = self.first_window_index_after(t_s);
-        while out.len() < count {
-            let w = self.window_by_cycle(k);
-            out.push(GreenWindow {
+        self.green_windows_after(t_s).take(count).collect()
+    }
+
+    /// [`green_windows_from`](Self::green_windows_from) without end and without a
+    /// buffer: the lockstep loops take what they need from it without allocating.
+    pub fn green_windows_after(&self, t_s: f64) -> impl Iterator<Item = GreenWindow> + '_ {
+        let any_green = self.phases.iter().any(|p| p.state == PhaseState::Green);
+        let (first, start) = if any_green {
+            (
+                self.first_window_index_after(0.0),
+                self.first_window_index_after(t_s),
+            )
+        } else {
+            (0, 0)
+        };
+        (start..)
+            .take_while(move |_| any_green)
+            .map(move |k| GreenWindow {
                 index: (k - first).max(0) as u32,
-                ..w
-            });
-            k += 1;
-        }
-        out
+                ..self.window_by_cycle(k)
+            })
     }
 
     /// The green window that a crossing at `t_s` belongs to ([start, end + yellow]),
     /// if any.
     pub fn window_of_crossing(&self, t_s: f64) -> Option<GreenWindow> {
         let lookback = self.cycle_s();
-        self.green_windows_from(t_s - lookback, 3)
-            .into_iter()
+        self.green_windows_after(t_s - lookback)
+            .take(3)
             .find(|w| w.contains_with_yellow(t_s))
     }
 

@@ -661,11 +661,13 @@ pub fn send<T: Debug + ZeroCopySend + Copy + 'static>(
         service: service.into(),
         detail: d,
     };
-    let sample = publisher.loan_uninit().map_err(|e| err(detail(e)))?;
-    sample
-        .write_payload(value)
-        .send()
-        .map_err(|e| err(detail(e)))?;
+    crate::alloc_count::in_iceoryx2_publish(|| {
+        let sample = publisher.loan_uninit().map_err(|e| err(detail(e)))?;
+        sample
+            .write_payload(value)
+            .send()
+            .map_err(|e| err(detail(e)))
+    })?;
     Ok(())
 }
 
@@ -680,12 +682,14 @@ pub fn send_air<T: Debug + ZeroCopySend + Copy + 'static>(
         service: service.into(),
         detail: d,
     };
-    let mut sample = publisher.loan_uninit().map_err(|e| err(detail(e)))?;
-    *sample.user_header_mut() = meta;
-    sample
-        .write_payload(value)
-        .send()
-        .map_err(|e| err(detail(e)))?;
+    crate::alloc_count::in_iceoryx2_publish(|| {
+        let mut sample = publisher.loan_uninit().map_err(|e| err(detail(e)))?;
+        *sample.user_header_mut() = meta;
+        sample
+            .write_payload(value)
+            .send()
+            .map_err(|e| err(detail(e)))
+    })?;
     Ok(())
 }
 

@@ -133,10 +133,9 @@ impl CoopController {
             cmd.mode = Mode::Finished as u8;
             return cmd;
         }
-        let p = self.params.clone();
         let v_lim = map.speed_limit_mps;
         let d_m = map.stop_line_m - s.x_front_m;
-        let committed = d_m <= s.speed_mps * s.speed_mps / (2.0 * p.d_max_mps2) + 1.0;
+        let committed = d_m <= s.speed_mps * s.speed_mps / (2.0 * self.params.d_max_mps2) + 1.0;
 
         // A plan not heard again for its lifetime is void (the RSU went quiet, or
         // replanned without us): drive as Ego-EAD. Not once the car is committed to
@@ -177,11 +176,12 @@ impl CoopController {
                     green: self.plan_guard(s, &plan, d_m, inbox),
                 };
                 let mut mode = cmd.mode;
-                cmd.accel_mps2 = crate::safe_accel(a, &mut mode, s, &p, &ctx);
+                cmd.accel_mps2 = crate::safe_accel(a, &mut mode, s, &self.params, &ctx);
                 return cmd;
             }
-            let mut cap = gap_cap(s, &p, GapPolicy::coop()).unwrap_or(f64::INFINITY);
-            if emergency_brake_needed(s, &p, self.step_s) {
+            let p = &self.params;
+            let mut cap = gap_cap(s, p, GapPolicy::coop()).unwrap_or(f64::INFINITY);
+            if emergency_brake_needed(s, p, self.step_s) {
                 cap = -p.d_max_mps2;
             }
             cmd.accel_mps2 = cap.min(0.0).clamp(-p.d_max_mps2, p.a_max_mps2);
@@ -235,7 +235,7 @@ impl CoopController {
             d_m,
             green,
         };
-        cmd.accel_mps2 = crate::safe_accel(a, &mut cmd.mode, s, &p, &ctx);
+        cmd.accel_mps2 = crate::safe_accel(a, &mut cmd.mode, s, &self.params, &ctx);
         cmd
     }
 

@@ -12,6 +12,11 @@ use shared::radio::{Heard, RadioReceiver};
 use shared::transport::{self, Domain, Lockstep, Role, RunServices, RunSize, TickWait};
 use vehicle::{CoopController, EgoController, Inbox, bsm_of};
 
+/// Counts heap allocations per thread, to check the lockstep loop allocates nothing
+/// per tick (`shared::alloc_count`).
+#[global_allocator]
+static ALLOC: shared::alloc_count::CountingAlloc = shared::alloc_count::CountingAlloc;
+
 /// The controller chosen by `--policy`.
 #[allow(clippy::large_enum_variant)] // one per process, never moved on the hot path
 enum Controller {
@@ -113,6 +118,7 @@ fn main() -> Result<()> {
     let mut air_map: HoldBuffer<(TxMeta, Map)> = HoldBuffer::with_capacity(8);
     let mut air_plan: HoldBuffer<(TxMeta, PlanEntry)> = HoldBuffer::with_capacity(8);
 
+    let mut allocs = shared::alloc_count::TickAllocs::from_env(&format!("vehicle_{}", args.id));
     // Stop tick or an orphaned child: leave the loop, drop the ports, exit.
     while let TickWait::Tick(tick) = lockstep.wait_tick()? {
         let k = tick.k;
@@ -249,6 +255,8 @@ fn main() -> Result<()> {
         }
         transport::send(&cmd_pub, cmd, "cmd")?;
         lockstep.done()?;
+        allocs.tick_done(k, false);
     }
+    allocs.finish().context("writing the allocation report")?;
     Ok(())
 }

@@ -1,0 +1,83 @@
+//! Performance, "the hot path allocates nothing": every process counts its heap
+//! allocations per tick (`shared::alloc_count`, a counting global allocator) and,
+//! with `V2X_ALLOC_REPORT` set, writes its account at exit. After the warm-up ticks,
+//! no tick of the plant's lockstep loop, the RSU's or any vehicle's may allocate; the
+//! RSU's replanning (when a car enters range or loses its slot) is work per event and
+//! is counted apart.
+
+mod common;
+
+use std::path::Path;
+use std::time::Duration;
+
+use common::*;
+use serde_json::Value;
+
+const LIMIT: Duration = Duration::from_secs(300);
+
+fn accounts(args: &[&str], dir: &Path) -> Vec<Value> {
+    let reports = dir.join(format!(
+        "allocs-{}",
+        args.join("-").replace(['/', '.'], "_")
+    ));
+    std::fs::create_dir_all(&reports).unwrap();
+    let mut c = plant();
+    c.args(args)
+        .arg("--quiet")
+        .arg("--out")
+        .arg(dir.join("run.mcap"))
+        .env("V2X_ALLOC_REPORT", &reports);
+    let o = run_with_timeout(c, LIMIT);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut out: Vec<Value> = std::fs::read_dir(&reports)
+        .unwrap()
+        .flatten()
+        .map(|e| serde_json::from_str(&std::fs::read_to_string(e.path()).unwrap()).unwrap())
+        .collect();
+    out.sort_by_key(|a| a["process"].as_str().unwrap().to_string());
+    out
+}
+
+fn assert_no_allocation_per_tick(args: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    let all = accounts(args, dir.path());
+    // The plant, the RSU and 16 vehicles.
+    assert_eq!(all.len(), 18, "{all:?}");
+    for a in &all {
+        let ticks = a["ticks"].as_u64().unwrap();
+        assert!(ticks > 1000, "{a}");
+        assert_eq!(a["allocating_ticks"], 0, "{args:?}: {a}");
+        assert_eq!(a["allocations"], 0, "{args:?}: {a}");
+        if a["process"] != "rsu" {
+            assert_eq!(a["excused_ticks"], 0, "{a}");
+        } else {
+            // Replans are few: when cars are first heard (warm-up), and when one
+            // cannot keep its slot.
+            assert!(a["excused_ticks"].as_u64().unwrap() < 20, "{a}");
+        }
+    }
+    eprintln!(
+        "{args:?}:\n{}",
+        all.iter()
+            .map(Value::to_string)
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+}
+
+#[test]
+fn no_lockstep_loop_allocates_per_tick_under_ego_ead() {
+    assert_no_allocation_per_tick(&["run", "--policy", "ego"]);
+}
+
+#[test]
+fn no_lockstep_loop_allocates_per_tick_under_coop_ead_with_a_lossy_channel() {
+    let faults = repo_root().join("fleets/faults/lossy.toml");
+    assert_no_allocation_per_tick(&[
+        "run",
+        "--policy",
+        "coop",
+        "--faults",
+        faults.to_str().unwrap(),
+    ]);
+}
