@@ -608,6 +608,9 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     }
     allocs.finish().context("writing the allocation report")?;
 
+    // Read before the stop tick: after it the vehicle may be gone already.
+    let pids = children.pids();
+    let vehicle_peak_rss_kb = pids.get(1).and_then(|(_, pid)| peak_rss_kb(*pid));
     // Stop tick: every child leaves its loop and exits by itself.
     let stop = Tick {
         k,
@@ -617,8 +620,6 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     };
     let _ = transport::send(&tick_pub, stop, "tick");
     let _ = transport::notify(&tick_notifier, "tick");
-    let pids = children.pids();
-    let vehicle_peak_rss_kb = pids.get(1).and_then(|(_, pid)| peak_rss_kb(*pid));
     children.reap(Duration::from_secs(2));
 
     let recording = recorder.finish()?;
