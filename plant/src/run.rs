@@ -381,6 +381,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         Vec::new()
     };
     let mut allocs = shared::alloc_count::TickAllocs::from_env("plant");
+    let bsm_period = shared::msg::bsm_period_ticks(step_s);
     loop {
         let t_tick = Instant::now();
         let t_s = k as f64 * step_s;
@@ -509,11 +510,15 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
             bail!("tick {k}: vehicle {} said done without a command", ids[i]);
         }
         bsms.clear();
-        transport::drain_air(&bsm_sub, "bsm", |_, b| {
-            if let Some(i) = slot_of(b.id) {
-                bsms.push((i, b));
-            }
-        })?;
+        // The plant reads after every `done` of tick k, so the BSMs sent in tick k are
+        // all in: as a receiver would find them at the start of k + 1.
+        if shared::msg::bsm_arrival_tick(k + 1, bsm_period) {
+            transport::drain_air(&bsm_sub, "bsm", |_, b| {
+                if let Some(i) = slot_of(b.id) {
+                    bsms.push((i, b));
+                }
+            })?;
+        }
         // Sorting in place without a scratch buffer: a car sends one BSM a tick, so
         // the key is unique.
         bsms.sort_unstable_by_key(|(i, b)| (b.k, *i));

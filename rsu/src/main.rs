@@ -84,6 +84,7 @@ fn main() -> Result<()> {
     let coop = args.policy == "coop";
     let mut planner = coop.then(|| rsu::coop::CoopPlanner::new(&fleet, args.step));
     let spat_period = (0.1 / args.step).round().max(1.0) as u64;
+    let bsm_period = shared::msg::bsm_period_ticks(args.step);
     let map_period = (1.0 / args.step).round().max(1.0) as u64;
     let mut bsm_hold: HoldBuffer<Bsm> = HoldBuffer::with_capacity(
         size.vehicles * (max_latency_ticks / spat_period + 2) as usize + 8,
@@ -101,9 +102,11 @@ fn main() -> Result<()> {
         let mut replanned = false;
         let mut failed = None;
         // A BSM sent in tick k is decided in tick k + 1, whichever tick it was read in.
-        transport::drain_air(&bsm_sub, "bsm", |meta, b| {
-            air_bsm.hold(b.k + 1, (meta, b));
-        })?;
+        if shared::msg::bsm_arrival_tick(k, bsm_period) {
+            transport::drain_air(&bsm_sub, "bsm", |meta, b| {
+                air_bsm.hold(b.k + 1, (meta, b));
+            })?;
+        }
         air_bsm.release_due(k, |(meta, b)| {
             let h = Heard {
                 class: MsgClass::Bsm,

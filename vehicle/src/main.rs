@@ -91,7 +91,7 @@ fn main() -> Result<()> {
         &senders,
         args.step,
     );
-    let bsm_period = (0.1 / args.step).round().max(1.0) as u64;
+    let bsm_period = shared::msg::bsm_period_ticks(args.step);
     let held = (max_latency_ticks / bsm_period + 2) as usize;
     let mut bsm_hold: HoldBuffer<Bsm> = HoldBuffer::with_capacity(size.vehicles * held + 8);
     let mut spat_hold: HoldBuffer<Spat> = HoldBuffer::with_capacity(held + 8);
@@ -164,11 +164,13 @@ fn main() -> Result<()> {
             };
             shared::radio::malformed(&h, me)
         };
-        transport::drain_air(&bsm_sub, "bsm", |meta, b| {
-            if b.id != me {
-                air_bsm.hold(b.k + 1, (meta, b));
-            }
-        })?;
+        if shared::msg::bsm_arrival_tick(k, bsm_period) {
+            transport::drain_air(&bsm_sub, "bsm", |meta, b| {
+                if b.id != me {
+                    air_bsm.hold(b.k + 1, (meta, b));
+                }
+            })?;
+        }
         transport::drain_air(&spat_sub, "spat", |meta, s| {
             air_spat.hold(s.k + 1, (meta, s));
         })?;
