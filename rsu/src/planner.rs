@@ -752,6 +752,12 @@ mod tests {
             sum(&slots),
             sum(&wide)
         );
+        assert_sequence_satisfies_constraints(slots, &cars, &p);
+    }
+
+    /// [`assert_plan_satisfies_constraints`] on a bare sequence of `cars` (one
+    /// open-ended window from 27 s; the car's kinematics do not enter Eq. 11-15).
+    fn assert_sequence_satisfies_constraints(slots: Vec<Slot>, cars: &[SeqCar], p: &PlanParams) {
         let cluster = Cluster {
             window: GreenWindow {
                 index: 0,
@@ -775,7 +781,7 @@ mod tests {
                 jerk_max_mps3: 2.0,
             })
             .collect();
-        assert_plan_satisfies_constraints(&cluster, &obs, &p);
+        assert_plan_satisfies_constraints(&cluster, &obs, p);
     }
 
     /// Eq. 11-15 on a cluster: one slot per car (11), positions unique (12), headways
@@ -923,30 +929,7 @@ mod tests {
                 want.0
             );
             assert_eq!(changes, want.1, "case {case}: {cars:?}");
-            let cluster = Cluster {
-                window: GreenWindow {
-                    index: 0,
-                    start_s: 27.0,
-                    end_s: 1e9,
-                    yellow_s: 0.0,
-                },
-                slots: got,
-                leader: 0,
-                headway_s: p.headway_s,
-            };
-            let obs: Vec<CarObs> = cars
-                .iter()
-                .map(|c| CarObs {
-                    id: c.id,
-                    lane: c.lane,
-                    d0_m: c.d0_m,
-                    v_mps: 10.0,
-                    a_max_mps2: 3.5,
-                    d_max_mps2: 3.5,
-                    jerk_max_mps3: 2.0,
-                })
-                .collect();
-            assert_plan_satisfies_constraints(&cluster, &obs, &p);
+            assert_sequence_satisfies_constraints(got, &cars, &p);
         }
     }
 

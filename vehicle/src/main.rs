@@ -136,15 +136,16 @@ fn main() -> Result<()> {
         let me = args.id;
         let my_x_m = sensed.x_front_m - car.params.antenna_to_front_m;
         let mut failed: Option<shared::transport::TransportError> = None;
+        let heard = |class, sender, seq, sent_k, meta: TxMeta| Heard {
+            class,
+            sender,
+            seq,
+            sent_k,
+            sender_true_x_m: meta.true_x_m,
+            receiver_true_x_m: my_x_m,
+        };
         let mut decide = |class, sender, seq, sent_k, meta: TxMeta| -> Option<u64> {
-            let (d, due) = radio.receive(&Heard {
-                class,
-                sender,
-                seq,
-                sent_k,
-                sender_true_x_m: meta.true_x_m,
-                receiver_true_x_m: my_x_m,
-            });
+            let (d, due) = radio.receive(&heard(class, sender, seq, sent_k, meta));
             if let Err(e) = transport::send(&decision_pub, d, "decisions") {
                 failed.get_or_insert(e);
             }
@@ -154,15 +155,7 @@ fn main() -> Result<()> {
         // per-link state exists only for real senders), and never reaches the
         // controller.
         let reject = |class, sender, seq, sent_k, meta: TxMeta| {
-            let h = Heard {
-                class,
-                sender,
-                seq,
-                sent_k,
-                sender_true_x_m: meta.true_x_m,
-                receiver_true_x_m: my_x_m,
-            };
-            shared::radio::malformed(&h, me)
+            shared::radio::malformed(&heard(class, sender, seq, sent_k, meta), me)
         };
         if shared::msg::bsm_arrival_tick(k, bsm_period) {
             transport::drain_air(&bsm_sub, "bsm", |meta, b| {
