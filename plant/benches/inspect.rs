@@ -31,7 +31,7 @@ fn write_recording(path: &Path, target_bytes: u64) -> (u64, f64) {
     })
     .expect("a generated fleet");
     let ids: Vec<u32> = fleet.cars.iter().map(|c| c.id).collect();
-    let rec = Recorder::start(
+    let mut rec = Recorder::start(
         path,
         RunInfo {
             fleet_toml: toml::to_string(&fleet).unwrap(),
@@ -119,23 +119,21 @@ fn write_recording(path: &Path, target_bytes: u64) -> (u64, f64) {
                         },
                     ),
                 );
-                // Its receptions by a few neighbours.
-                for r in 1..=4u32 {
-                    rec.record(
-                        k,
-                        Record::Decision(Decision {
-                            sent_k: k,
-                            sender: id,
-                            receiver: ids[(i + r as usize) % CARS],
-                            seq: (k / 10) as u32,
-                            class: MsgClass::Bsm as u8,
-                            delivered: 1,
-                            latency_ticks: 1,
-                            distance_m: 10.0 * r as f64,
-                            ..Decision::default()
-                        }),
-                    );
-                }
+                // Its receptions of a few neighbours' BSMs, as one batch.
+                let heard: Vec<Decision> = (1..=4u32)
+                    .map(|r| Decision {
+                        sent_k: k,
+                        sender: ids[(i + r as usize) % CARS],
+                        receiver: id,
+                        seq: (k / 10) as u32,
+                        class: MsgClass::Bsm as u8,
+                        delivered: 1,
+                        latency_ticks: 1,
+                        distance_m: 10.0 * r as f64,
+                        ..Decision::default()
+                    })
+                    .collect();
+                rec.record_decisions(k, id, &heard);
             }
         }
         if k.is_multiple_of(10) {

@@ -56,6 +56,10 @@ struct Sample {
     cpu_s: f64,
     vehicle_rss_mb: f64,
     rec_bytes_per_sim_s: f64,
+    /// Most batches queued for the recorder's writer, and how long the loop waited
+    /// for it (ms).
+    rec_queued: f64,
+    rec_blocked_ms: f64,
 }
 
 fn fleet_of(cars: usize) -> Result<Fleet> {
@@ -100,6 +104,17 @@ fn one(fleet: &Fleet, mode: Mode, opts: &BenchOptions, dir: &Path) -> Result<Sam
     let r = run(o)?;
     let _wall = t0.elapsed();
     let cpu = cpu_s() - cpu0;
+    if let Ok(dir) = std::env::var("V2X_TICK_TRACE") {
+        let text: String = r
+            .tick_wall_s
+            .iter()
+            .map(|t| format!("{:.0}\n", t * 1e6))
+            .collect();
+        let _ = std::fs::write(
+            format!("{dir}/ticks-{}-{mode:?}.txt", fleet.cars.len()),
+            text,
+        );
+    }
     let mut ticks = r.tick_wall_s.clone();
     ticks.sort_by(f64::total_cmp);
     let q = |p: f64| ticks[((ticks.len() - 1) as f64 * p).round() as usize];
@@ -120,6 +135,8 @@ fn one(fleet: &Fleet, mode: Mode, opts: &BenchOptions, dir: &Path) -> Result<Sam
         } else {
             0.0
         },
+        rec_queued: r.recorder_lag.max_batches_queued as f64,
+        rec_blocked_ms: r.recorder_lag.blocked_s * 1e3,
     })
 }
 
@@ -144,9 +161,9 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Stri
     );
     let _ = writeln!(
         report,
-        "| cars | processes | mode | tick median (us) | tick p99 (us) | sim s / wall s | CPU s | per car-tick (us) | vehicle RSS (MB) | recording (kB / sim s) | full / bare |"
+        "| cars | processes | mode | tick median (us) | tick p99 (us) | sim s / wall s | CPU s | per car-tick (us) | vehicle RSS (MB) | recording (kB / sim s) | writer lag (batches queued, loop blocked ms) | full / bare |"
     );
-    let _ = writeln!(report, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(report, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     for &cars in &opts.cars {
         let fleet = fleet_of(cars)?;
         let modes = [Mode::Bare, Mode::Full, Mode::FullNoRecording];
@@ -178,6 +195,8 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Stri
             let (cpu_min, cpu_med) = col(|x| x.cpu_s);
             let rss = median(s.iter().map(|x| x.vehicle_rss_mb).collect());
             let rec = median(s.iter().map(|x| x.rec_bytes_per_sim_s).collect());
+            let queued = s.iter().map(|x| x.rec_queued).fold(0.0, f64::max);
+            let blocked = s.iter().map(|x| x.rec_blocked_ms).fold(0.0, f64::max);
             let ratio = if *m == Mode::Bare {
                 "1".to_string()
             } else {
@@ -185,12 +204,17 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Stri
             };
             let _ = writeln!(
                 report,
-                "| {cars} | {} | {} | {med_min:.0} / {med_med:.0} | {p99_min:.0} / {p99_med:.0} | {spw_min:.1} / {spw_med:.1} | {cpu_min:.2} / {cpu_med:.2} | {:.2} | {rss:.1} | {} | {ratio} |",
+                "| {cars} | {} | {} | {med_min:.0} / {med_med:.0} | {p99_min:.0} / {p99_med:.0} | {spw_min:.1} / {spw_med:.1} | {cpu_min:.2} / {cpu_med:.2} | {:.2} | {rss:.1} | {} | {} | {ratio} |",
                 cars + 2,
                 m.name(),
                 med_med / cars as f64,
                 if *m == Mode::Full {
                     format!("{:.0}", rec / 1e3)
+                } else {
+                    "-".into()
+                },
+                if *m == Mode::Full {
+                    format!("{queued:.0} of {}, {blocked:.1}", crate::record::BATCHES)
                 } else {
                     "-".into()
                 },

@@ -65,7 +65,9 @@ impl Filter {
         let Ok(v) = serde_json::from_slice::<Value>(data) else {
             return false;
         };
-        let is = |k: &str| v[k].as_u64() == Some(car as u64);
+        let car = Value::from(car);
+        // A recorded decision batch lists its senders in a column.
+        let is = |k: &str| v[k] == car || v[k].as_array().is_some_and(|a| a.contains(&car));
         is("id") || is("car") || is("sender") || is("receiver")
     }
 }

@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result, anyhow, bail};
 use serde::Serialize;
 use serde_json::Value;
 use shared::dynamics;
@@ -315,13 +315,21 @@ impl Pass {
             topic::DECISIONS => {
                 let v: DecisionFields = serde_json::from_slice(&msg.data)
                     .with_context(|| format!("decoding a message on {topic}"))?;
-                *receptions += 1;
-                if v.delivered == 1 {
-                    *latency_ticks.entry(v.latency_ticks).or_insert(0) += 1;
-                } else {
-                    let name = shared::radio::reason_of(v.reason as u8)
-                        .map_or("unknown".to_string(), |r| r.as_str().to_string());
-                    *dropped.entry(name).or_insert(0) += 1;
+                if v.delivered.len() != v.reason.len() || v.delivered.len() != v.latency_ticks.len()
+                {
+                    bail!("a message on {topic} has columns of different lengths");
+                }
+                for ((&delivered, &reason), &latency) in
+                    v.delivered.iter().zip(&v.reason).zip(&v.latency_ticks)
+                {
+                    *receptions += 1;
+                    if delivered == 1 {
+                        *latency_ticks.entry(latency).or_insert(0) += 1;
+                    } else {
+                        let name = shared::radio::reason_of(reason)
+                            .map_or("unknown".to_string(), |r| r.as_str().to_string());
+                        *dropped.entry(name).or_insert(0) += 1;
+                    }
                 }
             }
             topic::EVENTS => {
@@ -469,12 +477,12 @@ struct SensedFields {
     gap_m: Option<f64>,
 }
 
-/// The fields of a channel `Decision` the metrics use.
+/// The columns of a recorded `DecisionBatch` the metrics use.
 #[derive(serde::Deserialize)]
 struct DecisionFields {
-    delivered: u64,
-    reason: u64,
-    latency_ticks: u64,
+    delivered: Vec<u8>,
+    reason: Vec<u8>,
+    latency_ticks: Vec<u64>,
 }
 
 fn sensed(

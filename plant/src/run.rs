@@ -16,7 +16,9 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, anyhow, bail};
 use shared::faults::FaultPlan;
 use shared::fleet::Fleet;
-use shared::msg::{Bsm, Command, Decision, Map, Mode, ModeReason, PlanEntry, RSU_ID, Spat, Tick};
+use shared::msg::{
+    AirBsm, Bsm, Command, Decision, Map, Mode, ModeReason, PlanEntry, RSU_ID, Spat, Tick,
+};
 use shared::transport::{self, Domain, Role, RunServices, RunSize};
 
 use crate::physics::{EventKind, PlantEvent, World};
@@ -101,6 +103,8 @@ pub struct RunResult {
     pub tick_wall_s: Vec<f64>,
     /// Peak resident memory of the first vehicle process (kB), read before it exits.
     pub vehicle_peak_rss_kb: Option<u64>,
+    /// How far the recorder's writer fell behind the loop.
+    pub recorder_lag: crate::record::RecorderLag,
 }
 
 /// Longest sim time a run may take when no `--duration` is given and some car never
@@ -272,12 +276,12 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         .map(|(f, id)| transport::publisher(f, &transport::sensed_service_name(*id)))
         .collect::<Result<Vec<_>, _>>()?;
     let bsm_sub = transport::subscriber(&services.bsm, "bsm")?;
+    let air_pub = transport::slice_publisher(&services.air, "air", size.air_len())?;
     let spat_sub = transport::subscriber(&services.spat, "spat")?;
     let map_sub = transport::subscriber(&services.map, "map")?;
     let cmd_sub = transport::subscriber(&services.cmd, "cmd")?;
     let plan_sub = transport::subscriber_deep(&services.plan, "plan", size.plan_depth())?;
-    let decision_sub =
-        transport::subscriber_deep(&services.decisions, "decisions", size.decision_depth())?;
+    let decision_sub = transport::slice_subscriber(&services.decisions, "decisions")?;
 
     let common = |p: &mut Proc| {
         p.arg("--run-id")
@@ -331,7 +335,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     // Every node and port exists now: no other user may read or write any of it.
     transport::restrict_domain_permissions(&run_id);
 
-    let recorder = if !opts.record || opts.bare {
+    let mut recorder = if !opts.record || opts.bare {
         Recorder::disabled(&opts.out)
     } else {
         Recorder::start(
@@ -363,12 +367,26 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     // (mode, reason) of each car's last command, for the mode-change events.
     let mut last_mode: Vec<Option<(Mode, ModeReason)>> = vec![None; n];
     let mut bsms: Vec<(usize, Bsm)> = Vec::with_capacity(n * 2);
+    // What the plant relays to every receiver: all that was sent, a corrupt BSM with an
+    // id no car has included.
+    let mut air: Vec<AirBsm> = Vec::with_capacity(size.air_len());
     let mut spats: Vec<Spat> = Vec::with_capacity(2);
     let mut maps: Vec<Map> = Vec::with_capacity(2);
     let mut plans: Vec<PlanEntry> = Vec::with_capacity(size.plan_depth());
-    let mut decisions: Vec<Decision> = Vec::with_capacity(slots * size.decision_depth());
+    let mut decisions: Vec<Decision> = Vec::with_capacity(slots * size.decisions_per_tick());
+    // Per receiver's sample of the tick: (receiver, start in `decisions`, length).
+    let mut decided_by: Vec<(u32, usize, usize)> = Vec::with_capacity(2 * slots);
     let mut events: Vec<PlantEvent> = Vec::with_capacity(64);
-    let slot_of = |id: u32| ids.iter().position(|&x| x == id);
+    // Car id -> slot by binary search: a linear scan per command and per BSM is
+    // quadratic in the fleet.
+    let mut by_id: Vec<(u32, usize)> = ids.iter().copied().zip(0..).collect();
+    by_id.sort_unstable();
+    let slot_of = |id: u32| {
+        by_id
+            .binary_search_by_key(&id, |&(x, _)| x)
+            .ok()
+            .map(|j| by_id[j].1)
+    };
 
     let max_k = (opts.duration_s.unwrap_or(MAX_SIM_S) / step_s).round() as u64;
     let progress = progress_bar(opts.show_progress, n);
@@ -409,7 +427,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         let waited = Instant::now();
         let mut aborted = false;
         while remaining > 0 {
-            transport::wait(&done, "done", DONE_POLL, |id| {
+            let fired = transport::wait(&done, "done", DONE_POLL, |id| {
                 if id < slots && !acked[id] {
                     acked[id] = true;
                     remaining -= 1;
@@ -418,7 +436,10 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
             if signal.load(Ordering::Relaxed) != 0 {
                 break;
             }
-            if remaining > 0 {
+            // Children are polled only when a wait went by with no answer: a poll is a
+            // wait4 per child, far dearer than a wake-up, and a dead child is found
+            // within one poll period all the same.
+            if remaining > 0 && fired == 0 {
                 for (p, process, status) in children.newly_dead(&mut gone) {
                     let (slot, car) = if p == 0 {
                         (n, RSU_ID)
@@ -513,11 +534,27 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         // The plant reads after every `done` of tick k, so the BSMs sent in tick k are
         // all in: as a receiver would find them at the start of k + 1.
         if shared::msg::bsm_arrival_tick(k + 1, bsm_period) {
-            transport::drain_air(&bsm_sub, "bsm", |_, b| {
+            air.clear();
+            transport::drain_air(&bsm_sub, "bsm", |meta, b| {
                 if let Some(i) = slot_of(b.id) {
                     bsms.push((i, b));
                 }
+                if air.len() < air.capacity() {
+                    air.push(AirBsm { meta, bsm: b });
+                }
             })?;
+            // In an order of our own, so that nothing a receiver does depends on
+            // which car answered first (the key is every field a receiver reads).
+            air.sort_unstable_by_key(|a| {
+                let b = &a.bsm;
+                (
+                    (b.k, b.id, b.msg_cnt, a.meta.true_x_m.to_bits()),
+                    (b.x_m.to_bits(), b.speed_mps.to_bits(), b.lane),
+                )
+            });
+            // Receivers read it at k + 1, the tick a broadcast BSM would have reached
+            // them in.
+            transport::send_slice(&air_pub, &air, "air")?;
         }
         // Sorting in place without a scratch buffer: a car sends one BSM a tick, so
         // the key is unique.
@@ -529,22 +566,17 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         plans.clear();
         transport::drain_air(&plan_sub, "plan", |_, e| plans.push(e))?;
         decisions.clear();
-        transport::drain(&decision_sub, "decisions", |d| decisions.push(d))?;
-        // Receivers run concurrently: record their decisions in an order of our own
-        // (every field in the key, so that equal keys are equal decisions and the
-        // unstable, allocation-free sort is deterministic).
-        decisions.sort_unstable_by_key(|d| {
-            (
-                (d.receiver, d.class, d.sender, d.sent_k, d.seq),
-                (
-                    d.delivered,
-                    d.reason,
-                    d.latency_ticks,
-                    d.distance_m.to_bits(),
-                ),
-            )
-        });
-
+        decided_by.clear();
+        transport::drain_slices(&decision_sub, "decisions", |d| {
+            if let Some(first) = d.first() {
+                decided_by.push((first.receiver, decisions.len(), d.len()));
+                decisions.extend_from_slice(d);
+            }
+        })?;
+        // Each receiver sorted its own (shared::radio::sort_decisions); receivers in
+        // id order make the recording independent of which process answered first.
+        // A receiver sends one sample a tick, so the key is unique.
+        decided_by.sort_unstable();
         for (i, s) in sensed.iter().enumerate() {
             recorder.record(k, Record::Sensed(i, *s));
         }
@@ -565,8 +597,8 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
             recorder.record(e.k, Record::Plan(*e));
         }
 
-        for d in &decisions {
-            recorder.record(k, Record::Decision(*d));
+        for &(receiver, start, len) in &decided_by {
+            recorder.record_decisions(k, receiver, &decisions[start..start + len]);
         }
 
         events.clear();
@@ -627,7 +659,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     let _ = transport::notify(&tick_notifier, "tick");
     children.reap(Duration::from_secs(2));
 
-    let recording = recorder.finish()?;
+    let (recording, recorder_lag) = recorder.finish()?;
     let manifest = if opts.record && !opts.bare {
         write_manifest(&recording, &run_id, &pids)?
     } else {
@@ -638,6 +670,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         recording,
         manifest,
         tick_wall_s,
+        recorder_lag,
         vehicle_peak_rss_kb,
     })
 }

@@ -273,13 +273,18 @@ fn scan(path: &Path, bytes: u64) -> Result<Summary> {
                     radio.sent += 1;
                 } else if t == topic::DECISIONS {
                     let v: Value = serde_json::from_slice(&msg.data)?;
-                    radio.receptions += 1;
-                    if v["delivered"].as_u64() == Some(1) {
-                        radio.delivered += 1;
-                    } else {
-                        let code = v["reason"].as_u64().unwrap_or(0) as u8;
-                        let why = shared::radio::reason_of(code).map_or("unknown", |r| r.as_str());
-                        *radio.dropped.entry(why.to_string()).or_insert(0) += 1;
+                    let column = |key: &str| v[key].as_array().cloned().unwrap_or_default();
+                    let reasons = column("reason");
+                    for (i, delivered) in column("delivered").iter().enumerate() {
+                        radio.receptions += 1;
+                        if delivered.as_u64() == Some(1) {
+                            radio.delivered += 1;
+                        } else {
+                            let code = reasons.get(i).and_then(Value::as_u64).unwrap_or(0) as u8;
+                            let why =
+                                shared::radio::reason_of(code).map_or("unknown", |r| r.as_str());
+                            *radio.dropped.entry(why.to_string()).or_insert(0) += 1;
+                        }
                     }
                 } else if t == topic::EVENTS {
                     let v: Value = serde_json::from_slice(&msg.data)?;

@@ -7,7 +7,7 @@ use clap::Parser;
 use shared::channel::{self, Channel, HoldBuffer};
 use shared::faults::FaultPlan;
 use shared::fleet::Fleet;
-use shared::msg::{Bsm, MsgClass, PlanEntry, RSU_ID, TxMeta};
+use shared::msg::{Bsm, Decision, MsgClass, PlanEntry, RSU_ID, TxMeta};
 use shared::radio::{Heard, RadioReceiver};
 use shared::signal::GreenWindow;
 use shared::transport::{self, Domain, Lockstep, Role, RunServices, RunSize, TickWait};
@@ -58,8 +58,9 @@ fn main() -> Result<()> {
     let spat_pub = transport::publisher(&services.spat, "spat")?;
     let map_pub = transport::publisher(&services.map, "map")?;
     let plan_pub = transport::publisher(&services.plan, "plan")?;
-    let bsm_sub = transport::subscriber(&services.bsm, "bsm")?;
-    let decision_pub = transport::publisher(&services.decisions, "decisions")?;
+    let air_sub = transport::slice_subscriber(&services.air, "air")?;
+    let decision_pub =
+        transport::slice_publisher(&services.decisions, "decisions", size.decisions_per_tick())?;
     let mut lockstep = Lockstep::new(&services, args.slot)?;
     if args.bare {
         return Ok(lockstep.answer_every_tick()?);
@@ -94,17 +95,20 @@ fn main() -> Result<()> {
     let mut plan_out: Vec<PlanEntry> = Vec::with_capacity(size.vehicles);
     let (mut spat_cnt, mut map_cnt) = (0u32, 0u32);
     let mut air_bsm: HoldBuffer<(TxMeta, Bsm)> = HoldBuffer::with_capacity(2 * size.vehicles + 8);
+    // This tick's decisions, sent to the plant's recording as one sample.
+    let mut decided: Vec<Decision> = Vec::with_capacity(size.decisions_per_tick());
 
     let mut allocs = shared::alloc_count::TickAllocs::from_env("rsu");
     // Stop tick or an orphaned child: leave the loop, drop the ports, exit.
     while let TickWait::Tick(tick) = lockstep.wait_tick()? {
         let k = tick.k;
         let mut replanned = false;
-        let mut failed = None;
         // A BSM sent in tick k is decided in tick k + 1, whichever tick it was read in.
         if shared::msg::bsm_arrival_tick(k, bsm_period) {
-            transport::drain_air(&bsm_sub, "bsm", |meta, b| {
-                air_bsm.hold(b.k + 1, (meta, b));
+            transport::drain_slices(&air_sub, "air", |on_air| {
+                for a in on_air {
+                    air_bsm.hold(a.bsm.k + 1, (a.meta, a.bsm));
+                }
             })?;
         }
         air_bsm.release_due(k, |(meta, b)| {
@@ -118,26 +122,18 @@ fn main() -> Result<()> {
             };
             // Malformed: rejected before the channel, never planned from.
             if shared::radio::check_bsm(&b, &senders, RSU_ID, lanes).is_err() {
-                if let Err(e) = transport::send(
-                    &decision_pub,
-                    shared::radio::malformed(&h, RSU_ID),
-                    "decisions",
-                ) {
-                    failed.get_or_insert(e);
-                }
+                decided.push(shared::radio::malformed(&h, RSU_ID));
                 return;
             }
             let (d, due) = radio.receive(&h);
-            if let Err(e) = transport::send(&decision_pub, d, "decisions") {
-                failed.get_or_insert(e);
-            }
+            decided.push(d);
             if let Some(due) = due {
                 bsm_hold.hold(due, b);
             }
         });
-        if let Some(e) = failed {
-            return Err(e.into());
-        }
+        shared::radio::sort_decisions(&mut decided);
+        transport::send_slice(&decision_pub, &decided, "decisions")?;
+        decided.clear();
         bsm_hold.release_due(k, |b| match heard.iter_mut().find(|h| h.id == b.id) {
             Some(h) if b.msg_cnt > h.msg_cnt => *h = b,
             Some(_) => {}

@@ -409,6 +409,16 @@ pub struct TxMeta {
     pub true_x_m: f64,
 }
 
+/// A BSM as it went on the air: what the car sent and where its antenna truly was.
+/// The plant relays a tick's BSMs to every receiver as a slice of these.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("v2x::AirBsm")]
+pub struct AirBsm {
+    pub meta: TxMeta,
+    pub bsm: Bsm,
+}
+
 /// One reception decided by a receiver's channel (recorded, and recomputable from the
 /// recording with `shared::channel::Channel::decide`).
 #[derive(

@@ -177,6 +177,25 @@ pub fn malformed(h: &Heard, receiver: u32) -> Decision {
     }
 }
 
+/// Put one receiver's decisions of a tick in the order they are recorded in: by
+/// class, sender, send tick and sequence (every field in the key, so that equal keys
+/// are equal decisions and the unstable, allocation-free sort is deterministic). The
+/// plant records receivers in id order, so the recording never depends on the order
+/// in which messages were read from shared memory.
+pub fn sort_decisions(d: &mut [Decision]) {
+    d.sort_unstable_by_key(|d| {
+        (
+            (d.receiver, d.class, d.sender, d.sent_k, d.seq),
+            (
+                d.delivered,
+                d.reason,
+                d.latency_ticks,
+                d.distance_m.to_bits(),
+            ),
+        )
+    });
+}
+
 pub struct RadioReceiver {
     id: u32,
     channel: Channel,

@@ -13,7 +13,8 @@
 //! | `tick`             | pub-sub + event | plant          | RSU, every vehicle      |
 //! | `done`             | event   | RSU, every vehicle (event id = slot) | plant     |
 //! | `sensed/<id>`      | pub-sub | plant                  | vehicle `<id>`          |
-//! | `bsm`              | pub-sub | every vehicle          | every vehicle, RSU, plant |
+//! | `bsm`              | pub-sub | every vehicle          | plant                   |
+//! | `air`              | pub-sub, a slice a tick | plant (the BSMs of a tick, relayed) | RSU, every vehicle |
 //! | `spat`, `map`      | pub-sub | RSU                    | every vehicle, plant    |
 //! | `cmd`              | pub-sub | every vehicle          | plant                   |
 //! | `plan`             | pub-sub | RSU (one entry per car) | every vehicle, plant   |
@@ -21,6 +22,14 @@
 //!
 //! The broadcast services (`bsm`, `spat`, `map`, `plan`) carry a [`TxMeta`] user
 //! header: the sender's true antenna position, for the receivers' channel.
+//!
+//! BSMs reach the other cars through the plant, which stands for the radio medium:
+//! every car publishes its BSM to the plant alone, and the plant, which reads them all
+//! for the recording anyway, publishes the tick's BSMs as one `air` sample that every
+//! receiver reads. Each receiver's channel still decides each BSM in it. Direct
+//! broadcast would cost N publishes into N queues and N receives per car, N^2 in all,
+//! on every BSM tick; the relay costs 2N, and a BSM sent in tick k still reaches
+//! everyone at k + 1.
 
 use std::fmt::Debug;
 use std::path::{Path as StdPath, PathBuf};
@@ -35,7 +44,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
-use crate::msg::{Bsm, Command, Decision, Map, PlanEntry, Sensed, Spat, Tick, TxMeta};
+use crate::msg::{AirBsm, Bsm, Command, Decision, Map, PlanEntry, Sensed, Spat, Tick, TxMeta};
 
 pub type Pub<T, H = ()> = Publisher<ipc::Service, T, H>;
 pub type Sub<T, H = ()> = Subscriber<ipc::Service, T, H>;
@@ -283,9 +292,15 @@ impl RunSize {
     pub fn plan_depth(&self) -> usize {
         2 * self.vehicles + QUEUE_DEPTH
     }
-    /// Queue depth of the decisions service: a receiver decides at most one message
-    /// per sender and class in a tick (BSMs of every car, SPaT, MAP, its plan entry).
-    pub fn decision_depth(&self) -> usize {
+    /// Most BSMs in one `air` sample: one per car (a sender may be relayed twice if
+    /// the plant ever drained two BSM ticks at once), with room for corrupt ones.
+    pub fn air_len(&self) -> usize {
+        2 * self.vehicles + QUEUE_DEPTH
+    }
+    /// Most decisions a receiver makes in a tick, the length of a `decisions` sample:
+    /// at most one message per sender and class (BSMs of every car, SPaT, MAP, its
+    /// plan entry), with room for a plan revised twice.
+    pub fn decisions_per_tick(&self) -> usize {
         self.vehicles + 3 * QUEUE_DEPTH
     }
 }
@@ -319,6 +334,55 @@ fn pubsub<T: Debug + ZeroCopySend + 'static, H: Debug + ZeroCopySend + 'static>(
         nodes,
         QUEUE_DEPTH,
     )
+}
+
+/// A service of slices of `T`, one sample per publisher per tick (`decisions`, `air`).
+fn slice_service<T: Debug + ZeroCopySend + 'static>(
+    node: &IpcNode,
+    name: &str,
+    role: Role,
+    publishers: usize,
+    subscribers: usize,
+    nodes: usize,
+) -> Result<PubSubFactory<ipc::Service, [T], ()>, TransportError> {
+    let err = |op: &'static str, e: String| TransportError::Service {
+        op,
+        service: name.into(),
+        detail: e,
+    };
+    let service_name = ServiceName::new(name).map_err(|e| err("naming", detail(e)))?;
+    let builder = node
+        .service_builder(&service_name)
+        .publish_subscribe::<[T]>();
+    match role {
+        Role::Creator => builder
+            .max_publishers(publishers)
+            .max_subscribers(subscribers)
+            .max_nodes(nodes)
+            .subscriber_max_buffer_size(QUEUE_DEPTH)
+            .subscriber_max_borrowed_samples(2)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .create()
+            .map_err(|e| err("creating", detail(e))),
+        Role::Opener => builder.open().map_err(|e| err("opening", detail(e))),
+    }
+}
+
+/// A subscriber of a slice service.
+pub fn slice_subscriber<T: Debug + ZeroCopySend + 'static>(
+    factory: &PubSubFactory<ipc::Service, [T], ()>,
+    service: &str,
+) -> Result<Sub<[T]>, TransportError> {
+    factory
+        .subscriber_builder()
+        .buffer_size(QUEUE_DEPTH)
+        .create()
+        .map_err(|e| TransportError::PortCreation {
+            port: "subscriber",
+            service: service.into(),
+            detail: detail(e),
+        })
 }
 
 /// A service whose subscribers may need to hold `depth` samples of one publisher
@@ -411,11 +475,14 @@ pub struct RunServices {
     pub tick_event: EventFactory<ipc::Service>,
     pub done_event: EventFactory<ipc::Service>,
     pub bsm: Air<Bsm>,
+    /// The BSMs of a tick relayed by the plant, one sample.
+    pub air: PubSubFactory<ipc::Service, [AirBsm], ()>,
     pub spat: Air<Spat>,
     pub map: Air<Map>,
     pub cmd: PubSubFactory<ipc::Service, Command, ()>,
     pub plan: Air<PlanEntry>,
-    pub decisions: PubSubFactory<ipc::Service, Decision, ()>,
+    /// One sample per receiver per tick: all the decisions it made in that tick.
+    pub decisions: PubSubFactory<ipc::Service, [Decision], ()>,
     /// Indexed like `vehicle_ids`.
     pub sensed: Vec<PubSubFactory<ipc::Service, Sensed, ()>>,
     pub vehicle_ids: Vec<u32>,
@@ -448,7 +515,8 @@ impl RunServices {
                 size.nodes(),
                 size.rsu_slot(),
             )?,
-            bsm: pubsub(node, "bsm", role, n.max(1), size.nodes(), size.nodes())?,
+            bsm: pubsub(node, "bsm", role, n.max(1), 1, size.nodes())?,
+            air: slice_service(node, "air", role, 1, size.children(), size.nodes())?,
             spat: pubsub(node, "spat", role, 1, size.children(), size.nodes())?,
             map: pubsub(node, "map", role, 1, size.children(), size.nodes())?,
             cmd: pubsub(node, "cmd", role, n.max(1), 1, size.nodes())?,
@@ -461,15 +529,7 @@ impl RunServices {
                 size.nodes(),
                 size.plan_depth(),
             )?,
-            decisions: pubsub_deep(
-                node,
-                "decisions",
-                role,
-                size.children(),
-                1,
-                size.nodes(),
-                size.decision_depth(),
-            )?,
+            decisions: slice_service(node, "decisions", role, size.children(), 1, size.nodes())?,
             sensed,
             vehicle_ids: vehicle_ids.to_vec(),
         })
@@ -537,7 +597,12 @@ impl RunServices {
         need(
             "bsm subscribers",
             self.bsm.dynamic_config().number_of_subscribers(),
-            n + 2,
+            1,
+        );
+        need(
+            "air subscribers",
+            self.air.dynamic_config().number_of_subscribers(),
+            kids,
         );
         need(
             "spat publishers",
@@ -702,6 +767,71 @@ pub fn drain_air<T: Debug + ZeroCopySend + Copy + 'static>(
     loop {
         match subscriber.receive() {
             Ok(Some(sample)) => f(*sample.user_header(), *sample.payload()),
+            Ok(None) => return Ok(()),
+            Err(e) => {
+                return Err(TransportError::Receive {
+                    service: service.into(),
+                    detail: detail(e),
+                });
+            }
+        }
+    }
+}
+
+/// The publisher of a slice service: one sample a tick of up to `max_len` elements.
+pub fn slice_publisher<T: Debug + ZeroCopySend + 'static>(
+    factory: &PubSubFactory<ipc::Service, [T], ()>,
+    service: &str,
+    max_len: usize,
+) -> Result<Pub<[T]>, TransportError> {
+    factory
+        .publisher_builder()
+        .initial_max_slice_len(max_len.max(1))
+        .max_loaned_samples(2)
+        .create()
+        .map_err(|e| TransportError::PortCreation {
+            port: "publisher",
+            service: service.into(),
+            detail: detail(e),
+        })
+}
+
+/// Publish `items` as one sample (nothing when there are none). A tick's decisions
+/// go out this way: a sample per decision costs a publish each in the receiver and a
+/// receive each in the plant, which at 256 cars is 65 000 of each on a BSM tick.
+pub fn send_slice<T: Debug + ZeroCopySend + Copy + 'static>(
+    publisher: &Pub<[T]>,
+    items: &[T],
+    service: &str,
+) -> Result<(), TransportError> {
+    if items.is_empty() {
+        return Ok(());
+    }
+    let err = |x: String| TransportError::Send {
+        service: service.into(),
+        detail: x,
+    };
+    crate::alloc_count::in_iceoryx2_publish(|| {
+        let sample = publisher
+            .loan_slice_uninit(items.len())
+            .map_err(|e| err(detail(e)))?;
+        sample
+            .write_from_slice(items)
+            .send()
+            .map_err(|e| err(detail(e)))
+    })?;
+    Ok(())
+}
+
+/// Drain a slice subscriber, handing each sample's elements to `f`.
+pub fn drain_slices<T: Debug + ZeroCopySend + 'static>(
+    subscriber: &Sub<[T]>,
+    service: &str,
+    mut f: impl FnMut(&[T]),
+) -> Result<(), TransportError> {
+    loop {
+        match subscriber.receive() {
+            Ok(Some(sample)) => f(sample.payload()),
             Ok(None) => return Ok(()),
             Err(e) => {
                 return Err(TransportError::Receive {

@@ -31,7 +31,25 @@ fn bench_measures_the_bare_barrier_and_the_full_emulator_side_by_side() {
         let median: f64 = r[4].split('/').nth(1).unwrap().trim().parse().unwrap();
         assert!(median > 0.0, "{r:?}");
     }
+    let header: Vec<&str> = text
+        .lines()
+        .find(|l| l.starts_with("| cars |"))
+        .unwrap_or_else(|| panic!("no table header: {text}"))
+        .split('|')
+        .map(str::trim)
+        .collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h.starts_with(name))
+            .unwrap_or_else(|| panic!("no column {name}: {text}"))
+    };
     // The full emulator costs more than waking the processes alone.
-    let ratio: f64 = rows[1][11].parse().unwrap();
+    let ratio: f64 = rows[1][col("full / bare")].parse().unwrap();
     assert!(ratio > 1.0, "{text}");
+    // The recorder's lag is reported: batches queued of the bound, time blocked.
+    let lag = rows[1][col("writer lag")];
+    let (queued, rest) = lag.split_once(" of ").unwrap_or_else(|| panic!("{lag}"));
+    let bound: usize = rest.split(',').next().unwrap().trim().parse().unwrap();
+    assert!(queued.parse::<usize>().unwrap() <= bound, "{lag}");
 }

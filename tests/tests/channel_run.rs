@@ -89,7 +89,7 @@ fn decisions(file: &Path) -> Vec<Value> {
         .unwrap()
         .map(|m| m.unwrap())
         .filter(|m| m.channel.topic == "/channel/decisions")
-        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .flat_map(|m| decisions_of(&serde_json::from_slice(&m.data).unwrap()))
         .collect()
 }
 

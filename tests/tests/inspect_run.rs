@@ -141,9 +141,10 @@ fn dump_streams_in_log_time_order_and_filters() {
         assert!((20.0..=21.0).contains(&t), "{l}");
         let topic = l["topic"].as_str().unwrap();
         let m = &l["msg"];
+        // A decision batch lists its senders in a column.
         let names_3 = ["id", "car", "sender", "receiver"]
             .iter()
-            .any(|k| m[*k] == 3);
+            .any(|k| m[*k] == 3 || m[*k].as_array().is_some_and(|a| a.contains(&3.into())));
         assert!(topic.starts_with("/vehicle/3/") || names_3, "{l}");
     }
 

@@ -312,9 +312,12 @@ fn malformed_bsms_are_rejected_counted_and_never_acted_on() {
     .arg(&out);
     let o = run_with_timeout(c, LIMIT);
     let (mut rejected, mut delivered) = (0u64, 0u64);
-    for l in String::from_utf8(o.stdout).unwrap().lines() {
-        let d: Value = serde_json::from_str(l).unwrap();
-        let d = &d["msg"];
+    let lines = String::from_utf8(o.stdout).unwrap();
+    let batches = lines
+        .lines()
+        .map(|l| serde_json::from_str::<Value>(l).unwrap());
+    for d in batches.flat_map(|b| decisions_of(&b["msg"])) {
+        let d = &d;
         let sender = d["sender"].as_u64().unwrap();
         let sent_k = d["sent_k"].as_u64().unwrap();
         if d["class"] != 0 || !(1000..1500).contains(&sent_k) || ![3, 0xDEAD_BEEF].contains(&sender)
@@ -382,9 +385,12 @@ fn malformed_spat_map_and_plans_from_the_rsu_are_rejected_and_never_acted_on() {
     let mut rejected = [0u64; 4];
     let mut delivered_inside = [0u64; 4];
     let mut delivered_outside = [0u64; 4];
-    for l in String::from_utf8(o.stdout).unwrap().lines() {
-        let d: Value = serde_json::from_str(l).unwrap();
-        let d = &d["msg"];
+    let lines = String::from_utf8(o.stdout).unwrap();
+    let batches = lines
+        .lines()
+        .map(|l| serde_json::from_str::<Value>(l).unwrap());
+    for d in batches.flat_map(|b| decisions_of(&b["msg"])) {
+        let d = &d;
         if d["sender"] != shared::msg::RSU_ID {
             continue;
         }

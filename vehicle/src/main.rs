@@ -66,12 +66,13 @@ fn main() -> Result<()> {
     let sensed_name = transport::sensed_service_name(args.id);
     let sensed_sub = transport::subscriber(&services.sensed[0], &sensed_name)?;
     let bsm_pub = transport::publisher(&services.bsm, "bsm")?;
-    let bsm_sub = transport::subscriber(&services.bsm, "bsm")?;
+    let air_sub = transport::slice_subscriber(&services.air, "air")?;
     let spat_sub = transport::subscriber(&services.spat, "spat")?;
     let map_sub = transport::subscriber(&services.map, "map")?;
     let cmd_pub = transport::publisher(&services.cmd, "cmd")?;
     let plan_sub = transport::subscriber_deep(&services.plan, "plan", size.plan_depth())?;
-    let decision_pub = transport::publisher(&services.decisions, "decisions")?;
+    let decision_pub =
+        transport::slice_publisher(&services.decisions, "decisions", size.decisions_per_tick())?;
     let mut lockstep = Lockstep::new(&services, args.slot)?;
     if args.bare {
         return Ok(lockstep.answer_every_tick()?);
@@ -112,8 +113,8 @@ fn main() -> Result<()> {
     // in tick k is decided in tick k + 1, whichever tick we happened to read it in,
     // so decisions (and the recording) do not depend on scheduling.
     let mut air_bsm: HoldBuffer<(TxMeta, Bsm)> = HoldBuffer::with_capacity(2 * size.vehicles + 8);
-    // Decisions on malformed BSMs of this tick, sent after the channel's.
-    let mut rejected: Vec<Decision> = Vec::with_capacity(2 * size.vehicles + 8);
+    // This tick's decisions, sent to the plant's recording as one sample.
+    let mut decided: Vec<Decision> = Vec::with_capacity(size.decisions_per_tick());
     let mut air_spat: HoldBuffer<(TxMeta, Spat)> = HoldBuffer::with_capacity(8);
     let mut air_map: HoldBuffer<(TxMeta, Map)> = HoldBuffer::with_capacity(8);
     let mut air_plan: HoldBuffer<(TxMeta, PlanEntry)> = HoldBuffer::with_capacity(8);
@@ -135,7 +136,6 @@ fn main() -> Result<()> {
         // tick it was sent in, never in the same tick (DESIGN.md, "Time").
         let me = args.id;
         let my_x_m = sensed.x_front_m - car.params.antenna_to_front_m;
-        let mut failed: Option<shared::transport::TransportError> = None;
         let heard = |class, sender, seq, sent_k, meta: TxMeta| Heard {
             class,
             sender,
@@ -144,23 +144,24 @@ fn main() -> Result<()> {
             sender_true_x_m: meta.true_x_m,
             receiver_true_x_m: my_x_m,
         };
-        let mut decide = |class, sender, seq, sent_k, meta: TxMeta| -> Option<u64> {
-            let (d, due) = radio.receive(&heard(class, sender, seq, sent_k, meta));
-            if let Err(e) = transport::send(&decision_pub, d, "decisions") {
-                failed.get_or_insert(e);
+        // A malformed message (`ok` false) is rejected before the channel decides
+        // anything (its per-link state exists only for real senders), and never
+        // reaches the controller.
+        decided.clear();
+        let mut decide = |ok: bool, class, sender, seq, sent_k, meta: TxMeta| -> Option<u64> {
+            let h = heard(class, sender, seq, sent_k, meta);
+            if !ok {
+                decided.push(shared::radio::malformed(&h, me));
+                return None;
             }
+            let (d, due) = radio.receive(&h);
+            decided.push(d);
             due
         };
-        // A malformed message is rejected before the channel decides anything (its
-        // per-link state exists only for real senders), and never reaches the
-        // controller.
-        let reject = |class, sender, seq, sent_k, meta: TxMeta| {
-            shared::radio::malformed(&heard(class, sender, seq, sent_k, meta), me)
-        };
         if shared::msg::bsm_arrival_tick(k, bsm_period) {
-            transport::drain_air(&bsm_sub, "bsm", |meta, b| {
-                if b.id != me {
-                    air_bsm.hold(b.k + 1, (meta, b));
+            transport::drain_slices(&air_sub, "air", |on_air| {
+                for a in on_air.iter().filter(|a| a.bsm.id != me) {
+                    air_bsm.hold(a.bsm.k + 1, (a.meta, a.bsm));
                 }
             })?;
         }
@@ -178,47 +179,31 @@ fn main() -> Result<()> {
             }
         })?;
         air_bsm.release_due(k, |(meta, b)| {
-            if shared::radio::check_bsm(&b, &fleet_ids, me, lanes).is_err() {
-                rejected.push(reject(MsgClass::Bsm, b.id, b.msg_cnt, b.k, meta));
-                return;
-            }
-            if let Some(due) = decide(MsgClass::Bsm, b.id, b.msg_cnt, b.k, meta) {
+            let ok = shared::radio::check_bsm(&b, &fleet_ids, me, lanes).is_ok();
+            if let Some(due) = decide(ok, MsgClass::Bsm, b.id, b.msg_cnt, b.k, meta) {
                 bsm_hold.hold(due, b);
             }
         });
         air_spat.release_due(k, |(meta, s)| {
-            if shared::radio::check_spat(&s).is_err() {
-                rejected.push(reject(MsgClass::Spat, RSU_ID, s.msg_cnt, s.k, meta));
-                return;
-            }
-            if let Some(due) = decide(MsgClass::Spat, RSU_ID, s.msg_cnt, s.k, meta) {
+            let ok = shared::radio::check_spat(&s).is_ok();
+            if let Some(due) = decide(ok, MsgClass::Spat, RSU_ID, s.msg_cnt, s.k, meta) {
                 spat_hold.hold(due, s);
             }
         });
         air_map.release_due(k, |(meta, m)| {
-            if shared::radio::check_map(&m, lanes).is_err() {
-                rejected.push(reject(MsgClass::Map, RSU_ID, m.msg_cnt, m.k, meta));
-                return;
-            }
-            if let Some(due) = decide(MsgClass::Map, RSU_ID, m.msg_cnt, m.k, meta) {
+            let ok = shared::radio::check_map(&m, lanes).is_ok();
+            if let Some(due) = decide(ok, MsgClass::Map, RSU_ID, m.msg_cnt, m.k, meta) {
                 map_hold.hold(due, m);
             }
         });
         air_plan.release_due(k, |(meta, e)| {
-            if shared::radio::check_plan_entry(&e, &fleet_ids, lanes).is_err() {
-                rejected.push(reject(MsgClass::Plan, RSU_ID, e.k as u32, e.k, meta));
-                return;
-            }
-            if let Some(due) = decide(MsgClass::Plan, RSU_ID, e.k as u32, e.k, meta) {
+            let ok = shared::radio::check_plan_entry(&e, &fleet_ids, lanes).is_ok();
+            if let Some(due) = decide(ok, MsgClass::Plan, RSU_ID, e.k as u32, e.k, meta) {
                 plan_hold.hold(due, e);
             }
         });
-        if let Some(e) = failed {
-            return Err(e.into());
-        }
-        for d in rejected.drain(..) {
-            transport::send(&decision_pub, d, "decisions")?;
-        }
+        shared::radio::sort_decisions(&mut decided);
+        transport::send_slice(&decision_pub, &decided, "decisions")?;
         bsm_hold.release_due(k, |b| inbox.put_bsm(b));
         spat_hold.release_due(k, |s| inbox.put_spat(s));
         map_hold.release_due(k, |m| inbox.put_map(m));

@@ -204,3 +204,33 @@ pub fn all_our_ipc_files() -> Vec<String> {
     out.sort();
     out
 }
+
+/// The decisions of one recorded `/channel/decisions` message (a receiver's tick, in
+/// columns), as one JSON object per decision with the fields of `shared::msg::Decision`.
+pub fn decisions_of(batch: &serde_json::Value) -> Vec<serde_json::Value> {
+    let columns = [
+        "sent_k",
+        "sender",
+        "seq",
+        "class",
+        "delivered",
+        "reason",
+        "latency_ticks",
+        "distance_m",
+    ];
+    let n = batch["sender"].as_array().map_or(0, |a| a.len());
+    (0..n)
+        .map(|i| {
+            let mut d = serde_json::Map::new();
+            d.insert("receiver".into(), batch["receiver"].clone());
+            for c in columns {
+                let col = batch[c]
+                    .as_array()
+                    .unwrap_or_else(|| panic!("no column {c}"));
+                assert_eq!(col.len(), n, "column {c} of {batch}");
+                d.insert(c.into(), col[i].clone());
+            }
+            serde_json::Value::Object(d)
+        })
+        .collect()
+}
