@@ -221,6 +221,9 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Stri
             );
         }
     }
+    if opts.cars.contains(&16) {
+        paper_to_the_end(opts, &dir, &mut progress, &mut report)?;
+    }
     // SAFETY: rusage is plain data filled by the kernel.
     let mut u: libc::rusage = unsafe { std::mem::zeroed() };
     unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
@@ -231,6 +234,63 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Stri
     );
     let _ = std::fs::remove_dir_all(&dir);
     Ok(report)
+}
+
+/// The paper scenario as `plant run` runs it (default settings, recording on), from
+/// the first tick to the last car's trip end, under both policies: the speed a user
+/// sees. The lockstep loop's sim s / wall s, and the wall time of the whole command
+/// (start-up, loop, reaping, the metrics read back from the recording).
+fn paper_to_the_end(
+    opts: &BenchOptions,
+    dir: &Path,
+    progress: &mut impl FnMut(&str),
+    report: &mut String,
+) -> Result<()> {
+    let _ = writeln!(
+        report,
+        "\nThe paper scenario to the end (`plant run`, default settings, recording on), \
+         {} repetitions; min / median:\n",
+        opts.reps
+    );
+    let _ = writeln!(
+        report,
+        "| policy | sim s | loop: sim s / wall s | whole command: wall s | recording (MB) |"
+    );
+    let _ = writeln!(report, "|---|---|---|---|---|");
+    for policy in ["ego", "coop"] {
+        let (mut speed, mut whole, mut sim, mut mb) = (Vec::new(), Vec::new(), 0.0, 0.0);
+        for rep in 0..opts.reps {
+            progress(&format!(
+                "paper scenario, {policy} ({}/{})",
+                rep + 1,
+                opts.reps
+            ));
+            let out = dir.join("paper.mcap");
+            let mut o = RunOptions::new(Fleet::paper(), policy, out.clone());
+            o.fleet_source = "bench: the paper fleet".into();
+            o.time_ticks = true;
+            let t0 = Instant::now();
+            let r = run(o).with_context(|| format!("the paper scenario, {policy}"))?;
+            // As `plant run` does before it prints its table.
+            crate::metrics::from_file(&r.recording)?;
+            whole.push(t0.elapsed().as_secs_f64());
+            let loop_s: f64 = r.tick_wall_s.iter().sum();
+            sim = r.tick_wall_s.len() as f64 * 0.01;
+            speed.push(sim / loop_s);
+            mb = std::fs::metadata(&r.recording).map_or(0, |m| m.len()) as f64 / 1e6;
+            let _ = std::fs::remove_file(&r.recording);
+            let _ = std::fs::remove_file(&r.manifest);
+        }
+        let _ = writeln!(
+            report,
+            "| {policy} | {sim:.2} | {:.1} / {:.1} | {:.2} / {:.2} | {mb:.1} |",
+            min(&speed),
+            median(speed.clone()),
+            min(&whole),
+            median(whole.clone()),
+        );
+    }
+    Ok(())
 }
 
 fn tempfile_dir() -> Result<std::path::PathBuf> {

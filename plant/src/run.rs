@@ -154,6 +154,11 @@ impl Children {
         out
     }
 
+    /// Whether process `p` has exited (reaping it if so).
+    fn exited(&mut self, p: usize) -> bool {
+        matches!(self.procs[p].1.try_wait(), Ok(Some(_)))
+    }
+
     fn check_alive(&mut self) -> Result<(), String> {
         for (name, c) in &mut self.procs {
             if let Ok(Some(status)) = c.try_wait() {
@@ -361,6 +366,15 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     let mut gone = vec![false; slots];
     // Per slot (vehicle slots, then the RSU's): dead and no longer waited for.
     let mut dead = vec![false; slots];
+    // Per slot: the car finished its trip and its process left the lockstep (`left`),
+    // or does so after this tick (`leaving`). A car that has left the scenario costs
+    // nothing more: no wake-up, no sensing, nothing recorded.
+    let mut left = vec![false; slots];
+    let mut leaving = vec![false; slots];
+    // When a car's process exits, iceoryx2 in the plant updates the connections of
+    // the services it used (allocating) at their next use; the BSM services are used
+    // once a BSM period. Those ticks are per-event work, like a replan in the RSU.
+    let mut excused_until_k: u64 = 0;
     let mut cmds = vec![Command::default(); n];
     let mut sensed = vec![shared::msg::Sensed::default(); n];
     let mut have_cmd = vec![false; n];
@@ -405,8 +419,13 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         let t_s = k as f64 * step_s;
         if !opts.bare {
             for (i, p) in sensed_pubs.iter().enumerate() {
+                if left[i] {
+                    continue;
+                }
                 sensed[i] = world.sensed(i, k);
                 transport::send(p, sensed[i], "sensed")?;
+                // The car answers this tick, then its process exits.
+                leaving[i] = sensed[i].finished == 1;
             }
         }
         let tick = Tick {
@@ -420,10 +439,10 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         recorder.record(k, Record::Tick(tick));
 
         // Wait until every child is done with tick k.
-        for (a, d) in acked.iter_mut().zip(&dead) {
-            *a = *d;
+        for ((a, d), l) in acked.iter_mut().zip(&dead).zip(&left) {
+            *a = *d || *l;
         }
-        let mut remaining = dead.iter().filter(|d| !**d).count();
+        let mut remaining = acked.iter().filter(|a| !**a).count();
         let waited = Instant::now();
         let mut aborted = false;
         while remaining > 0 {
@@ -446,6 +465,14 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
                     } else {
                         (p - 1, ids[p - 1])
                     };
+                    // A car whose trip ended exits by design.
+                    if left[slot] || leaving[slot] {
+                        if !acked[slot] {
+                            acked[slot] = true;
+                            remaining -= 1;
+                        }
+                        continue;
+                    }
                     let action = match opts.on_node_failure {
                         NodeFailure::Abort => "abort",
                         NodeFailure::Continue => "continue",
@@ -513,6 +540,11 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
                 have_cmd[i] = true;
             }
         })?;
+        // A car that left keeps its last command (the world moves it no more); one
+        // leaving now may have exited before sending its last.
+        for i in (0..n).filter(|i| left[*i] || leaving[*i]) {
+            have_cmd[i] = true;
+        }
         // A dead car's actuators: the plant holds its brakes, in its lane.
         for i in (0..n).filter(|i| dead[*i]) {
             cmds[i] = Command {
@@ -533,7 +565,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         bsms.clear();
         // The plant reads after every `done` of tick k, so the BSMs sent in tick k are
         // all in: as a receiver would find them at the start of k + 1.
-        if shared::msg::bsm_arrival_tick(k + 1, bsm_period) {
+        if shared::msg::broadcast_arrival_tick(k + 1, bsm_period) {
             air.clear();
             transport::drain_air(&bsm_sub, "bsm", |meta, b| {
                 if let Some(i) = slot_of(b.id) {
@@ -560,9 +592,12 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         // the key is unique.
         bsms.sort_unstable_by_key(|(i, b)| (b.k, *i));
         spats.clear();
-        transport::drain_air(&spat_sub, "spat", |_, s| spats.push(s))?;
         maps.clear();
-        transport::drain_air(&map_sub, "map", |_, m| maps.push(m))?;
+        // SPaT and MAP go out on the BSM ticks (shared::msg::bsm_period_ticks).
+        if shared::msg::broadcast_arrival_tick(k + 1, bsm_period) {
+            transport::drain_air(&spat_sub, "spat", |_, s| spats.push(s))?;
+            transport::drain_air(&map_sub, "map", |_, m| maps.push(m))?;
+        }
         plans.clear();
         transport::drain_air(&plan_sub, "plan", |_, e| plans.push(e))?;
         decisions.clear();
@@ -577,10 +612,10 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         // id order make the recording independent of which process answered first.
         // A receiver sends one sample a tick, so the key is unique.
         decided_by.sort_unstable();
-        for (i, s) in sensed.iter().enumerate() {
+        for (i, s) in sensed.iter().enumerate().filter(|(i, _)| !left[*i]) {
             recorder.record(k, Record::Sensed(i, *s));
         }
-        for (i, c) in cmds.iter().enumerate() {
+        for (i, c) in cmds.iter().enumerate().filter(|(i, _)| !left[*i]) {
             recorder.record(k, Record::Command(i, *c));
         }
         for &(i, b) in &bsms {
@@ -602,7 +637,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         }
 
         events.clear();
-        for (i, c) in cmds.iter().enumerate() {
+        for (i, c) in cmds.iter().enumerate().filter(|(i, _)| !left[*i]) {
             let (Some(to), Some(reason)) = (Mode::from_u8(c.mode), ModeReason::from_u8(c.reason))
             else {
                 continue;
@@ -622,13 +657,24 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
             }
         }
         world.step(k, &cmds, &mut events);
+        for (l, g) in left.iter_mut().zip(leaving.iter_mut()) {
+            *l |= std::mem::take(g);
+        }
         for e in &events {
             recorder.record(k, Record::Event(e.clone()));
         }
         if opts.time_ticks {
             tick_wall_s.push(t_tick.elapsed().as_secs_f64());
         }
-        allocs.tick_done(k, false);
+        for i in 0..n {
+            if left[i] && !gone[i + 1] {
+                excused_until_k = k + 2 * bsm_period + 2;
+                if children.exited(i + 1) {
+                    gone[i + 1] = true;
+                }
+            }
+        }
+        allocs.tick_done(k, k <= excused_until_k);
         k += 1;
         // The progress line is formatted once per 100 ticks (it allocates its text),
         // and only when shown.

@@ -84,8 +84,9 @@ fn main() -> Result<()> {
 
     let coop = args.policy == "coop";
     let mut planner = coop.then(|| rsu::coop::CoopPlanner::new(&fleet, args.step));
-    let spat_period = (0.1 / args.step).round().max(1.0) as u64;
+    // SPaT goes out with the BSMs (receivers read both on the tick after).
     let bsm_period = shared::msg::bsm_period_ticks(args.step);
+    let spat_period = bsm_period;
     let map_period = (1.0 / args.step).round().max(1.0) as u64;
     let mut bsm_hold: HoldBuffer<Bsm> = HoldBuffer::with_capacity(
         size.vehicles * (max_latency_ticks / spat_period + 2) as usize + 8,
@@ -104,7 +105,7 @@ fn main() -> Result<()> {
         let k = tick.k;
         let mut replanned = false;
         // A BSM sent in tick k is decided in tick k + 1, whichever tick it was read in.
-        if shared::msg::bsm_arrival_tick(k, bsm_period) {
+        if shared::msg::broadcast_arrival_tick(k, bsm_period) {
             transport::drain_slices(&air_sub, "air", |on_air| {
                 for a in on_air {
                     air_bsm.hold(a.bsm.k + 1, (a.meta, a.bsm));

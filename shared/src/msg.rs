@@ -69,17 +69,19 @@ pub struct Sensed {
 /// Reach of the blind-spot sensors ahead of the front and behind the rear bumper (m).
 pub const BLIND_SPOT_M: f64 = 10.0;
 
-/// Ticks between a car's BSMs (10 Hz): every car sends on the ticks `k` with
-/// `k % period == 0`, all on the same ticks.
+/// Ticks between a car's BSMs and the RSU's SPaTs (10 Hz): every car and the RSU
+/// send on the ticks `k` with `k % period == 0`, all on the same ticks (and the RSU's
+/// MAP, at 1 Hz, on a tenth of them).
 pub fn bsm_period_ticks(step_s: f64) -> u64 {
     (0.1 / step_s).round().max(1.0) as u64
 }
 
-/// Whether a receiver must read the BSM service at the start of tick `k`: BSMs sent
-/// in a tick are all in shared memory when the next one starts, so the tick after a
-/// sending tick finds them all. Reading on the other ticks would find nothing, and a
-/// read that finds nothing still visits every sender's connection (256 at 256 cars).
-pub fn bsm_arrival_tick(k: u64, period: u64) -> bool {
+/// Whether a receiver must read the BSMs, SPaT and MAP at the start of tick `k`: what
+/// was sent in a tick is all in shared memory when the next one starts, so the tick
+/// after a sending tick finds it all. Reading on the other ticks would find nothing,
+/// and a read that finds nothing still costs a visit to the publisher's queue (a
+/// cache miss into another process's memory) per subscriber per tick.
+pub fn broadcast_arrival_tick(k: u64, period: u64) -> bool {
     period <= 1 || k % period == 1
 }
 

@@ -843,6 +843,32 @@ pub fn drain_slices<T: Debug + ZeroCopySend + 'static>(
     }
 }
 
+/// Receive until a sample satisfies `wanted` and return it (copied out of shared
+/// memory), dropping the ones before it; `None` when the queue ran empty first. What
+/// follows the sample stays queued.
+pub fn receive_first<
+    T: Debug + ZeroCopySend + Copy + 'static,
+    H: Debug + ZeroCopySend + 'static,
+>(
+    subscriber: &Sub<T, H>,
+    service: &str,
+    wanted: impl Fn(&T) -> bool,
+) -> Result<Option<T>, TransportError> {
+    loop {
+        match subscriber.receive() {
+            Ok(Some(sample)) if wanted(sample.payload()) => return Ok(Some(*sample.payload())),
+            Ok(Some(_)) => {}
+            Ok(None) => return Ok(None),
+            Err(e) => {
+                return Err(TransportError::Receive {
+                    service: service.into(),
+                    detail: detail(e),
+                });
+            }
+        }
+    }
+}
+
 /// Drain a subscriber, handing each payload (copied out of shared memory) to `f`.
 pub fn drain<T: Debug + ZeroCopySend + Copy + 'static, H: Debug + ZeroCopySend + 'static>(
     subscriber: &Sub<T, H>,
@@ -950,13 +976,13 @@ impl Lockstep {
     /// Block until the next tick (event-driven; no spinning).
     pub fn wait_tick(&mut self) -> Result<TickWait, TransportError> {
         loop {
-            let mut latest: Option<Tick> = None;
-            drain(&self.tick, "tick", |t| {
-                if self.last_k.is_none_or(|k| t.k > k) || t.stop == 1 {
-                    latest = Some(t);
-                }
+            // The plant publishes one tick per round, so the first new one is the
+            // tick: reading on to find the queue empty would cost a receive per tick.
+            let last_k = self.last_k;
+            let next = receive_first(&self.tick, "tick", |t| {
+                last_k.is_none_or(|k| t.k > k) || t.stop == 1
             })?;
-            if let Some(t) = latest {
+            if let Some(t) = next {
                 if t.stop == 1 {
                     return Ok(TickWait::Stop);
                 }

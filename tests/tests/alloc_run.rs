@@ -48,7 +48,13 @@ fn assert_no_allocation_per_tick(args: &[&str]) {
         assert!(ticks > 1000, "{a}");
         assert_eq!(a["allocating_ticks"], 0, "{args:?}: {a}");
         assert_eq!(a["allocations"], 0, "{args:?}: {a}");
-        if a["process"] != "rsu" {
+        if a["process"] == "plant" {
+            // Per car whose trip ended and whose process left: iceoryx2 updates the
+            // plant's connections to it, a few allocations at most, within a window
+            // of two BSM periods after the process is gone (run.rs).
+            assert!(a["excused_allocations"].as_u64().unwrap() <= 4 * 16, "{a}");
+            assert!(a["excused_ticks"].as_u64().unwrap() <= 40 * 16, "{a}");
+        } else if a["process"] != "rsu" {
             assert_eq!(a["excused_ticks"], 0, "{a}");
         } else {
             // Replans are few: when cars are first heard (warm-up), and when one

@@ -85,6 +85,54 @@ fn paper_fleet_under_ego_ead_reproduces_the_paper_and_is_deterministic() {
     assert_eq!(ch["delivered"], ch["receptions"]);
     assert_eq!(ch["delivery_ratio"], 1.0);
 
+    // A car whose trip ended left the lockstep: its process exited on its own (no
+    // node failure) and nothing of it was recorded after the tick it learned it.
+    let bytes = std::fs::read(&a).unwrap();
+    let (mut finished_ns, mut last_sensed_ns, mut clock_end_ns) = (
+        std::collections::BTreeMap::new(),
+        std::collections::BTreeMap::new(),
+        0u64,
+    );
+    for m in mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+    {
+        let t = m.channel.topic.as_str();
+        if t == "/clock" {
+            clock_end_ns = clock_end_ns.max(m.log_time);
+        } else if t == "/plant/events" {
+            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            assert_ne!(v["kind"], "node_failed", "{v}");
+            if v["kind"] == "trip_finished" {
+                finished_ns.insert(v["car"].as_u64().unwrap(), m.log_time);
+            }
+        } else if let Some(id) = t
+            .strip_prefix("/vehicle/")
+            .and_then(|r| r.strip_suffix("/sensed"))
+        {
+            let e = last_sensed_ns
+                .entry(id.parse::<u64>().unwrap())
+                .or_insert(0);
+            *e = (*e).max(m.log_time);
+        }
+    }
+    assert_eq!(finished_ns.len(), 16);
+    for (car, done_ns) in &finished_ns {
+        // Finished in the step after tick k; sensed as finished at k + 1, the last
+        // (but the last car's trip ends the run).
+        let want = if *done_ns == clock_end_ns {
+            *done_ns
+        } else {
+            done_ns + 10_000_000
+        };
+        assert_eq!(last_sensed_ns[car], want, "car {car}");
+    }
+    let first_done = finished_ns.values().min().unwrap();
+    assert!(
+        clock_end_ns > first_done + 10_000_000_000,
+        "the run went on without them"
+    );
+
     // The run printed the same numbers `inspect metrics` computes from the file.
     let printed = String::from_utf8_lossy(&out_a.stdout);
     for v in j["vehicles"].as_array().unwrap() {

@@ -7,7 +7,7 @@ use clap::Parser;
 use shared::channel::{self, Channel, HoldBuffer};
 use shared::faults::FaultPlan;
 use shared::fleet::Fleet;
-use shared::msg::{Bsm, Decision, Map, MsgClass, PlanEntry, RSU_ID, Sensed, Spat, TxMeta};
+use shared::msg::{Bsm, Decision, Map, MsgClass, PlanEntry, RSU_ID, Spat, TxMeta};
 use shared::radio::{Heard, RadioReceiver};
 use shared::transport::{self, Domain, Lockstep, Role, RunServices, RunSize, TickWait};
 use vehicle::{CoopController, EgoController, Inbox, bsm_of};
@@ -123,13 +123,9 @@ fn main() -> Result<()> {
     // Stop tick or an orphaned child: leave the loop, drop the ports, exit.
     while let TickWait::Tick(tick) = lockstep.wait_tick()? {
         let k = tick.k;
-        let mut sensed: Option<Sensed> = None;
-        transport::drain(&sensed_sub, &sensed_name, |s| {
-            if s.k == k {
-                sensed = Some(s);
-            }
-        })?;
-        let sensed = sensed.with_context(|| format!("tick {k}: no sensed state from the plant"))?;
+        // One sensing per tick, published before the tick: the first of tick k is it.
+        let sensed = transport::receive_first(&sensed_sub, &sensed_name, |s| s.k == k)?
+            .with_context(|| format!("tick {k}: no sensed state from the plant"))?;
 
         // Receiver-side channel: every message is decided (and the decision sent to
         // the plant's recording); a delivered one becomes visible `latency` after the
@@ -158,19 +154,21 @@ fn main() -> Result<()> {
             decided.push(d);
             due
         };
-        if shared::msg::bsm_arrival_tick(k, bsm_period) {
+        if shared::msg::broadcast_arrival_tick(k, bsm_period) {
             transport::drain_slices(&air_sub, "air", |on_air| {
                 for a in on_air.iter().filter(|a| a.bsm.id != me) {
                     air_bsm.hold(a.bsm.k + 1, (a.meta, a.bsm));
                 }
             })?;
         }
-        transport::drain_air(&spat_sub, "spat", |meta, s| {
-            air_spat.hold(s.k + 1, (meta, s));
-        })?;
-        transport::drain_air(&map_sub, "map", |meta, m| {
-            air_map.hold(m.k + 1, (meta, m));
-        })?;
+        if shared::msg::broadcast_arrival_tick(k, bsm_period) {
+            transport::drain_air(&spat_sub, "spat", |meta, s| {
+                air_spat.hold(s.k + 1, (meta, s));
+            })?;
+            transport::drain_air(&map_sub, "map", |meta, m| {
+                air_map.hold(m.k + 1, (meta, m));
+            })?;
+        }
         // Of a plan, only the entry addressed to us is decided (the others are for
         // other cars; the application drops them unread).
         transport::drain_air(&plan_sub, "plan", |meta, e| {
@@ -236,6 +234,10 @@ fn main() -> Result<()> {
         transport::send(&cmd_pub, cmd, "cmd")?;
         lockstep.done()?;
         allocs.tick_done(k, false);
+        // The trip is over: the plant no longer waits for this car, which leaves.
+        if sensed.finished == 1 {
+            break;
+        }
     }
     allocs.finish().context("writing the allocation report")?;
     Ok(())
