@@ -70,7 +70,8 @@ fn main() -> Result<()> {
         None => FaultPlan::ideal(),
     };
     let max_latency_ticks = channel::latency_ticks(faults.max_latency_s(), args.step) as u64;
-    let senders: Vec<u32> = fleet.cars.iter().map(|c| c.id).collect();
+    let mut senders: Vec<u32> = fleet.cars.iter().map(|c| c.id).collect();
+    senders.sort_unstable();
     let lanes = fleet.road.lanes.len();
     let mut radio = RadioReceiver::new(
         RSU_ID,

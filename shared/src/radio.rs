@@ -21,13 +21,15 @@ pub fn reason_of(code: u8) -> Option<DropReason> {
 /// the receiver itself), and its values are finite and within physical bounds. A
 /// message that fails is dropped as [`DropReason::Malformed`] before the channel
 /// decides anything (the channel's per-link state exists only for the fleet's cars).
+/// `fleet_ids` sorted (a receiver checks every BSM of every car: a scan would make
+/// the fleet's BSM tick quadratic in each receiver).
 pub fn check_bsm(
     b: &Bsm,
     fleet_ids: &[u32],
     receiver: u32,
     lanes: usize,
 ) -> Result<(), &'static str> {
-    if b.id == receiver || !fleet_ids.contains(&b.id) {
+    if b.id == receiver || fleet_ids.binary_search(&b.id).is_err() {
         return Err("sender not in the fleet");
     }
     let finite = [b.x_m, b.speed_mps, b.accel_mps2, b.length_m, b.width_m];
@@ -86,14 +88,16 @@ pub fn check_map(m: &Map, lanes: usize) -> Result<(), &'static str> {
 
 /// Whether a received plan entry may be acted on: a known role, a lane of the road,
 /// cars of the fleet, finite times (the predecessor's arrival may be absent, NaN).
+/// `fleet_ids` sorted.
 pub fn check_plan_entry(
     e: &PlanEntry,
     fleet_ids: &[u32],
     lanes: usize,
 ) -> Result<(), &'static str> {
-    if !fleet_ids.contains(&e.id)
-        || !fleet_ids.contains(&e.leader_id)
-        || !(e.predecessor_id == NO_CAR || fleet_ids.contains(&e.predecessor_id))
+    let known = |id: &u32| fleet_ids.binary_search(id).is_ok();
+    if !known(&e.id)
+        || !known(&e.leader_id)
+        || !(e.predecessor_id == NO_CAR || known(&e.predecessor_id))
     {
         return Err("a car that is not in the fleet");
     }

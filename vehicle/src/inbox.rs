@@ -11,7 +11,8 @@ pub struct Inbox {
     pub map: Option<Map>,
     /// This car's entry of the newest cluster plan heard.
     pub plan: Option<PlanEntry>,
-    /// Latest BSM per sender; capacity fixed at start (the fleet size).
+    /// Latest BSM per sender, sorted by id (found by binary search: a car hears every
+    /// other on a BSM tick); capacity fixed at start (the fleet size).
     bsms: Vec<Bsm>,
 }
 
@@ -38,10 +39,10 @@ impl Inbox {
     }
 
     pub fn put_bsm(&mut self, b: Bsm) {
-        match self.bsms.iter_mut().find(|o| o.id == b.id) {
-            Some(old) if b.msg_cnt > old.msg_cnt => *old = b,
-            Some(_) => {}
-            None => self.bsms.push(b),
+        match self.bsms.binary_search_by_key(&b.id, |o| o.id) {
+            Ok(i) if b.msg_cnt > self.bsms[i].msg_cnt => self.bsms[i] = b,
+            Ok(_) => {}
+            Err(i) => self.bsms.insert(i, b),
         }
     }
 
@@ -54,7 +55,10 @@ impl Inbox {
     }
 
     pub fn bsm_of(&self, id: u32) -> Option<&Bsm> {
-        self.bsms.iter().find(|b| b.id == id)
+        self.bsms
+            .binary_search_by_key(&id, |b| b.id)
+            .ok()
+            .map(|i| &self.bsms[i])
     }
 
     pub fn bsms(&self) -> &[Bsm] {

@@ -84,7 +84,8 @@ fn main() -> Result<()> {
     };
     let max_latency_ticks = channel::latency_ticks(faults.max_latency_s(), args.step) as u64;
     let senders: Vec<u32> = fleet.cars.iter().map(|c| c.id).chain([RSU_ID]).collect();
-    let fleet_ids: Vec<u32> = fleet.cars.iter().map(|c| c.id).collect();
+    let mut fleet_ids: Vec<u32> = fleet.cars.iter().map(|c| c.id).collect();
+    fleet_ids.sort_unstable();
     let lanes = fleet.road.lanes.len();
     let mut radio = RadioReceiver::new(
         args.id,
