@@ -373,3 +373,32 @@ fn coop_survives_the_rsu_going_down_for_17_s() {
     find_change(&changes, 1, "eco_approach", "nominal", (22.0, 23.5));
     find_change(&changes, 4, "consensus", "nominal", (22.0, 23.5));
 }
+
+/// Everything at once (`fleets/faults/urban.toml`): every trip ends. A cluster leader
+/// that could not stop for a plan moved to the next green crossed in the yellow and,
+/// tracking that plan's profile past the line, braked to a stand beyond it for good,
+/// with two cars queued behind it until the 600 s limit (fixed in vehicle/src/coop.rs,
+/// `leader_accel`).
+#[test]
+fn coop_under_the_urban_fault_plan_finishes_every_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("urban.mcap");
+    let faults = repo_root().join("fleets/faults/urban.toml");
+    run_ok(
+        &[
+            "run",
+            "--policy",
+            "coop",
+            "--faults",
+            faults.to_str().unwrap(),
+        ],
+        &out,
+    );
+    let j = metrics_json(&out);
+    let t = &j["totals"];
+    assert_eq!(t["finished"], 16, "{t}");
+    assert_eq!(t["collisions"], 0, "{t}");
+    assert_eq!(t["red_light_violations"], 0, "{t}");
+    assert!(t["min_gap_m"].as_f64().unwrap() >= 2.0, "{t}");
+    assert!(j["sim_duration_s"].as_f64().unwrap() < 120.0, "{j}");
+}

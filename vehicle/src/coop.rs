@@ -54,6 +54,9 @@ const K_POS: f64 = 0.25;
 /// The leader's return to its cruise speed after the cluster has passed (1/s), and
 /// the acceleration it allows itself for it.
 const K_RETURN: f64 = 0.5;
+/// A cluster leader past the line this long before its planned arrival did not cross
+/// by its plan (s).
+const EARLY_CROSSING_S: f64 = 1.0;
 const RETURN_ACCEL_MPS2: f64 = 1.0;
 /// A reference car's BSM up to this old (s) is followed as it is, by Eq. 22 with
 /// tau(t) its age: three BSM periods.
@@ -383,14 +386,24 @@ impl CoopController {
                 });
             }
         }
+        let back_to_cruise =
+            || (K_RETURN * (v_cruise - s.speed_mps)).clamp(-RETURN_ACCEL_MPS2, RETURN_ACCEL_MPS2);
+        // Past the line, a leader holds its approach speed for its cluster, and
+        // nothing else: once the cluster is through, or with no profile to hold (lost
+        // with SPaT), or when it crossed well before its planned arrival (it could no
+        // longer stop for a plan that moved to a later green), it clears the
+        // intersection at cruise speed. Tracking the profile's position there would
+        // brake it to a stand beyond the line, for good.
+        if d_m <= 0.0
+            && (now >= plan.cluster_last_arrival_s
+                || self.leader.is_none()
+                || now < plan.planned_arrival_s - EARLY_CROSSING_S)
+        {
+            return back_to_cruise();
+        }
         let Some(l) = &self.leader else {
             return 0.0;
         };
-        if d_m <= 0.0 && now >= plan.cluster_last_arrival_s {
-            // The whole cluster is through: back to cruise speed.
-            return (K_RETURN * (v_cruise - s.speed_mps))
-                .clamp(-RETURN_ACCEL_MPS2, RETURN_ACCEL_MPS2);
-        }
         let r = l.profile.sample(now);
         let ahead = l.profile.sample(now + p.actuator_delay_s);
         let travelled = s.x_front_m - l.x0_front_m;
