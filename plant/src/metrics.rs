@@ -278,9 +278,13 @@ impl Pass {
                     if acc[i].finished {
                         return Ok(());
                     }
-                    // Most of a recording: read only the fields used, into a struct.
-                    let v: SensedFields = serde_json::from_slice(&msg.data)
-                        .with_context(|| format!("decoding a message on {topic}"))?;
+                    // Most of a recording: read only the fields used, by the fast path
+                    // when the message is as the recorder writes it.
+                    let v = match SensedFields::scan(&msg.data) {
+                        Some(v) => v,
+                        None => serde_json::from_slice(&msg.data)
+                            .with_context(|| format!("decoding a message on {topic}"))?,
+                    };
                     sensed(&mut acc[i], &v, &fleet.cars[i].params, &classes[i], step_s)
                 }
                 "bsm" => *sent += 1,
@@ -313,8 +317,11 @@ impl Pass {
                 }
             }
             topic::DECISIONS => {
-                let v: DecisionFields = serde_json::from_slice(&msg.data)
-                    .with_context(|| format!("decoding a message on {topic}"))?;
+                let v = match DecisionFields::scan(&msg.data) {
+                    Some(v) => v,
+                    None => serde_json::from_slice(&msg.data)
+                        .with_context(|| format!("decoding a message on {topic}"))?,
+                };
                 if v.delivered.len() != v.reason.len() || v.delivered.len() != v.latency_ticks.len()
                 {
                     bail!("a message on {topic} has columns of different lengths");
@@ -467,7 +474,7 @@ impl Pass {
 }
 
 /// The fields of a `Sensed` message the metrics use (NaN is recorded as null).
-#[derive(serde::Deserialize)]
+#[derive(Debug, PartialEq, serde::Deserialize)]
 struct SensedFields {
     lane: u64,
     finished: u64,
@@ -477,8 +484,86 @@ struct SensedFields {
     gap_m: Option<f64>,
 }
 
+impl SensedFields {
+    /// The fields straight from the JSON the recorder writes (keys in the order of
+    /// `shared::msg::Sensed`, numbers or null): parsing whole objects with serde was
+    /// most of the time `inspect metrics` took. `None` for anything else (a file from
+    /// elsewhere, other spacing, a damaged value); the caller then parses it fully, so
+    /// this only decides how fast, never what is accepted.
+    fn scan(data: &[u8]) -> Option<Self> {
+        let mut at = 0;
+        let mut next = |key: &[u8]| -> Option<&[u8]> {
+            let from = at + find(data.get(at..)?, key)? + key.len();
+            let len = data
+                .get(from..)?
+                .iter()
+                .position(|&c| c == b',' || c == b'}')?;
+            at = from + len;
+            data.get(from..at)
+        };
+        let int = |v: &[u8]| std::str::from_utf8(v).ok()?.parse::<u64>().ok();
+        let num = |v: &[u8]| -> Option<Option<f64>> {
+            if v == b"null" {
+                return Some(None);
+            }
+            let x = std::str::from_utf8(v).ok()?.parse::<f64>().ok()?;
+            x.is_finite().then_some(Some(x))
+        };
+        let lane = int(next(b"\"lane\":")?)?;
+        let finished = int(next(b"\"finished\":")?)?;
+        let has_lead = int(next(b"\"has_lead\":")?)?;
+        let speed_mps = num(next(b"\"speed_mps\":")?)?;
+        let accel_mps2 = num(next(b"\"accel_mps2\":")?)?;
+        let gap_m = num(next(b"\"gap_m\":")?)?;
+        Some(Self {
+            lane,
+            finished,
+            has_lead,
+            speed_mps,
+            accel_mps2,
+            gap_m,
+        })
+    }
+}
+
+impl DecisionFields {
+    /// The three columns straight from the JSON the recorder writes (see
+    /// [`SensedFields::scan`]): the other five columns, a number per decision each,
+    /// need not be parsed at all.
+    fn scan(data: &[u8]) -> Option<Self> {
+        fn column<T: std::str::FromStr>(data: &[u8], key: &[u8]) -> Option<Vec<T>> {
+            let from = find(data, key)? + key.len();
+            let len = data.get(from..)?.iter().position(|&c| c == b']')?;
+            let body = std::str::from_utf8(data.get(from..from + len)?).ok()?;
+            if body.is_empty() {
+                return Some(Vec::new());
+            }
+            body.split(',').map(|v| v.parse().ok()).collect()
+        }
+        Some(Self {
+            delivered: column(data, b"\"delivered\":[")?,
+            reason: column(data, b"\"reason\":[")?,
+            latency_ticks: column(data, b"\"latency_ticks\":[")?,
+        })
+    }
+}
+
+/// Where `needle` first occurs in `hay`.
+fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
+    let (&first, rest) = needle.split_first()?;
+    let mut from = 0;
+    while let Some(i) = hay.get(from..)?.iter().position(|&b| b == first) {
+        let at = from + i;
+        if hay.get(at + 1..at + needle.len()) == Some(rest) {
+            return Some(at);
+        }
+        from = at + 1;
+    }
+    None
+}
+
 /// The columns of a recorded `DecisionBatch` the metrics use.
-#[derive(serde::Deserialize)]
+#[derive(Debug, PartialEq, serde::Deserialize)]
 struct DecisionFields {
     delivered: Vec<u8>,
     reason: Vec<u8>,
@@ -606,4 +691,54 @@ pub fn table(m: &Metrics) -> String {
         m.channel.latency_ms.p99,
     ));
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared::msg::{Decision, Sensed};
+
+    /// The fast path reads what serde reads, on what the recorder writes.
+    #[test]
+    fn the_sensed_scan_agrees_with_serde() {
+        let mut s = Sensed {
+            k: 12,
+            lane: 1,
+            finished: 0,
+            has_lead: 1,
+            speed_mps: 12.345678901234567,
+            accel_mps2: -0.5,
+            gap_m: f64::NAN,
+            ..Sensed::default()
+        };
+        for gap in [f64::NAN, 7.25, 1e-7] {
+            s.gap_m = gap;
+            let json = serde_json::to_vec(&s).unwrap();
+            let by_serde: SensedFields = serde_json::from_slice(&json).unwrap();
+            assert_eq!(SensedFields::scan(&json), Some(by_serde));
+        }
+        // Anything else falls back to serde.
+        assert_eq!(SensedFields::scan(br#"{"lane": 1}"#), None);
+        assert_eq!(SensedFields::scan(b"garbage"), None);
+    }
+
+    #[test]
+    fn the_decision_scan_agrees_with_serde() {
+        let d: Vec<Decision> = (0..4u8)
+            .map(|i| Decision {
+                sender: u32::from(i),
+                delivered: i % 2,
+                reason: if i % 2 == 1 { 0 } else { 3 },
+                latency_ticks: u32::from(i),
+                distance_m: 1.5 * f64::from(i),
+                ..Decision::default()
+            })
+            .collect();
+        for batch in [&d[..], &d[..0]] {
+            let json = serde_json::to_vec(&crate::record::DecisionBatch::of(5, 2, batch)).unwrap();
+            let by_serde: DecisionFields = serde_json::from_slice(&json).unwrap();
+            assert_eq!(DecisionFields::scan(&json), Some(by_serde));
+        }
+        assert_eq!(DecisionFields::scan(br#"{"delivered":[1,x]}"#), None);
+    }
 }

@@ -76,7 +76,8 @@ impl Ending {
 /// What a pass yields, in file order.
 pub enum Item<'a> {
     Metadata(&'a Metadata),
-    Message(&'a mcap::Message<'static>),
+    /// Borrowed from the reader's buffer: valid for the call it is handed to.
+    Message(&'a mcap::Message<'a>),
 }
 
 /// The longest record we accept: the recorder writes chunks of 4 MiB and
@@ -240,7 +241,8 @@ fn for_each_unnamed(
                             sequence: header.sequence,
                             log_time: header.log_time,
                             publish_time: header.publish_time,
-                            data: std::borrow::Cow::Owned(data.into_owned()),
+                            // No copy: the message is only lent to `on_item`.
+                            data,
                         }))),
                         None => Err(mcap::McapError::UnknownChannel(
                             header.sequence,

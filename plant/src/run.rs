@@ -414,6 +414,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     };
     let mut allocs = shared::alloc_count::TickAllocs::from_env("plant");
     let bsm_period = shared::msg::bsm_period_ticks(step_s);
+    let loop_started = Instant::now();
     loop {
         let t_tick = Instant::now();
         let t_s = k as f64 * step_s;
@@ -686,6 +687,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
             break;
         }
     }
+    let loop_wall_s = loop_started.elapsed().as_secs_f64();
     if let Some(pb) = progress {
         pb.finish_and_clear();
     }
@@ -707,7 +709,12 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
 
     let (recording, recorder_lag) = recorder.finish()?;
     let manifest = if opts.record && !opts.bare {
-        write_manifest(&recording, &run_id, &pids)?
+        let speed = LoopSpeed {
+            ticks: k,
+            sim_s: k as f64 * step_s,
+            wall_s: loop_wall_s,
+        };
+        write_manifest(&recording, &run_id, &pids, &speed, &recorder_lag)?
     } else {
         PathBuf::new()
     };
@@ -747,7 +754,20 @@ fn write_private(path: &Path, text: &str) -> Result<()> {
 
 /// The volatile facts of a run (process ids, run id), kept beside the recording so
 /// that the recording itself stays a pure function of its inputs.
-fn write_manifest(recording: &Path, run_id: &str, pids: &[(String, u32)]) -> Result<PathBuf> {
+/// How fast the lockstep loop ran (wall clock: for the manifest, never the recording).
+struct LoopSpeed {
+    ticks: u64,
+    sim_s: f64,
+    wall_s: f64,
+}
+
+fn write_manifest(
+    recording: &Path,
+    run_id: &str,
+    pids: &[(String, u32)],
+    speed: &LoopSpeed,
+    lag: &crate::record::RecorderLag,
+) -> Result<PathBuf> {
     let path = PathBuf::from(format!("{}.run.json", recording.display()));
     let mut procs = vec![serde_json::json!({"role": "plant", "pid": std::process::id()})];
     procs.extend(
@@ -759,6 +779,19 @@ fn write_manifest(recording: &Path, run_id: &str, pids: &[(String, u32)]) -> Res
         "recorded_at_utc": humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
         "transport": "iceoryx2 ipc",
         "processes": procs,
+        "loop": {
+            "ticks": speed.ticks,
+            "sim_s": speed.sim_s,
+            "wall_s": speed.wall_s,
+            "sim_s_per_wall_s": speed.sim_s / speed.wall_s.max(1e-9),
+        },
+        // How far the recorder's writer fell behind: batches queued at most (of the
+        // bound) and the time the loop waited for it.
+        "recorder": {
+            "max_batches_queued": lag.max_batches_queued,
+            "batches": lag.batches,
+            "loop_waited_s": lag.blocked_s,
+        },
     });
     std::fs::write(&path, serde_json::to_string_pretty(&body)?)
         .with_context(|| format!("writing {}", path.display()))?;
