@@ -717,18 +717,18 @@ mod tests {
         let mut next_d = [40.0, 45.0, 50.0, 55.0];
         let cars: Vec<SeqCar> = (0..60)
             .map(|i| {
-                let lane = (rng.next() * 4.0) as usize % 4;
+                let lane = (rng.unit_f64() * 4.0) as usize % 4;
                 let d = next_d[lane];
-                next_d[lane] += 8.0 + rng.next() * 30.0;
+                next_d[lane] += 8.0 + rng.unit_f64() * 30.0;
                 SeqCar {
                     id: i + 1,
                     lane,
                     d0_m: d,
                     release_s: 27.0
-                        + if rng.next() < 0.5 {
+                        + if rng.unit_f64() < 0.5 {
                             0.0
                         } else {
-                            rng.next() * 10.0
+                            rng.unit_f64() * 10.0
                         },
                 }
             })
@@ -870,23 +870,14 @@ mod tests {
         best
     }
 
-    /// Deterministic xorshift, so the property test needs no extra crate.
-    struct Rng(u64);
-    impl Rng {
-        fn next(&mut self) -> f64 {
-            self.0 ^= self.0 << 13;
-            self.0 ^= self.0 >> 7;
-            self.0 ^= self.0 << 17;
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use shared::xorshift::XorShift64 as Rng;
 
     #[test]
     fn sequencing_is_optimal_against_exhaustive_search() {
         let mut rng = Rng(0x9e3779b97f4a7c15);
         for case in 0..300 {
             let lanes = 2 + (case % 2);
-            let n = 2 + (rng.next() * 7.0) as usize; // 2..=8 cars
+            let n = 2 + (rng.unit_f64() * 7.0) as usize; // 2..=8 cars
             let p = PlanParams {
                 lanes,
                 v_lim_mps: 17.88,
@@ -899,14 +890,14 @@ mod tests {
             let cars: Vec<SeqCar> = (0..n)
                 .map(|i| SeqCar {
                     id: i as u32 + 1,
-                    lane: (rng.next() * lanes as f64) as usize,
-                    d0_m: 50.0 + rng.next() * 60.0,
+                    lane: (rng.unit_f64() * lanes as f64) as usize,
+                    d0_m: 50.0 + rng.unit_f64() * 60.0,
                     // Many equal releases (clipped to green start) and some later ones.
                     release_s: 27.0
-                        + if rng.next() < 0.5 {
+                        + if rng.unit_f64() < 0.5 {
                             0.0
                         } else {
-                            rng.next() * 6.0
+                            rng.unit_f64() * 6.0
                         },
                 })
                 .collect();

@@ -19,3 +19,4 @@ pub mod profile;
 pub mod radio;
 pub mod signal;
 pub mod transport;
+pub mod xorshift;

@@ -48,19 +48,7 @@ const TOKENS: &[&str] = &[
     "\"radio_silent\"",
 ];
 
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-}
+use shared::xorshift::XorShift64 as Rng;
 
 fn mutate(src: &[u8], rng: &mut Rng) -> Vec<u8> {
     let mut b = src.to_vec();
