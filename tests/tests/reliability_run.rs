@@ -312,12 +312,7 @@ fn malformed_bsms_are_rejected_counted_and_never_acted_on() {
     .arg(&out);
     let o = run_with_timeout(c, LIMIT);
     let (mut rejected, mut delivered) = (0u64, 0u64);
-    let lines = String::from_utf8(o.stdout).unwrap();
-    let batches = lines
-        .lines()
-        .map(|l| serde_json::from_str::<Value>(l).unwrap());
-    for d in batches.flat_map(|b| decisions_of(&b["msg"])) {
-        let d = &d;
+    for d in &dumped_decisions(&o.stdout) {
         let sender = d["sender"].as_u64().unwrap();
         let sent_k = d["sent_k"].as_u64().unwrap();
         if d["class"] != 0 || !(1000..1500).contains(&sent_k) || ![3, 0xDEAD_BEEF].contains(&sender)
@@ -385,12 +380,7 @@ fn malformed_spat_map_and_plans_from_the_rsu_are_rejected_and_never_acted_on() {
     let mut rejected = [0u64; 4];
     let mut delivered_inside = [0u64; 4];
     let mut delivered_outside = [0u64; 4];
-    let lines = String::from_utf8(o.stdout).unwrap();
-    let batches = lines
-        .lines()
-        .map(|l| serde_json::from_str::<Value>(l).unwrap());
-    for d in batches.flat_map(|b| decisions_of(&b["msg"])) {
-        let d = &d;
+    for d in &dumped_decisions(&o.stdout) {
         if d["sender"] != shared::msg::RSU_ID {
             continue;
         }
@@ -454,4 +444,14 @@ fn malformed_spat_map_and_plans_from_the_rsu_are_rejected_and_never_acted_on() {
         "{}",
         m["channel"]
     );
+}
+
+/// Every decision in the output of `plant inspect dump` (one per element of each
+/// recorded batch).
+fn dumped_decisions(stdout: &[u8]) -> Vec<Value> {
+    String::from_utf8_lossy(stdout)
+        .lines()
+        .map(|l| serde_json::from_str::<Value>(l).unwrap())
+        .flat_map(|b| decisions_of(&b["msg"]))
+        .collect()
 }
