@@ -70,48 +70,8 @@ pub struct DecisionBatch {
 }
 
 impl DecisionBatch {
-    pub fn len(&self) -> usize {
-        self.sender.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.sender.is_empty()
-    }
-
-    /// Decision `i`, as the receiver made it. Panics if `i` is out of range or the
-    /// columns differ in length (check with [`Self::columns_agree`] first).
-    pub fn get(&self, i: usize) -> Decision {
-        Decision {
-            sent_k: self.sent_k[i],
-            sender: self.sender[i],
-            receiver: self.receiver,
-            seq: self.seq[i],
-            class: self.class[i],
-            delivered: self.delivered[i],
-            reason: self.reason[i],
-            _pad: 0,
-            latency_ticks: self.latency_ticks[i],
-            _pad2: 0,
-            distance_m: self.distance_m[i],
-        }
-    }
-
-    /// Whether every column has the same length (a damaged file may say otherwise).
-    pub fn columns_agree(&self) -> bool {
-        let n = self.len();
-        [
-            self.sent_k.len(),
-            self.seq.len(),
-            self.class.len(),
-            self.delivered.len(),
-            self.reason.len(),
-            self.latency_ticks.len(),
-            self.distance_m.len(),
-        ]
-        .iter()
-        .all(|&l| l == n)
-    }
-
+    /// The recorded form of `d` (the writer streams the same JSON without building
+    /// it, `DecisionColumns`; tests build it).
     pub fn of(k: u64, receiver: u32, d: &[Decision]) -> Self {
         Self {
             k,
@@ -646,6 +606,48 @@ impl Totals {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Reading a batch back, decision by decision (only the tests need it: the
+    /// readers of the product take the columns they use).
+    impl DecisionBatch {
+        fn len(&self) -> usize {
+            self.sender.len()
+        }
+
+        /// Decision `i`, as the receiver made it. Panics if `i` is out of range or the
+        /// columns differ in length (check with [`Self::columns_agree`] first).
+        fn get(&self, i: usize) -> Decision {
+            Decision {
+                sent_k: self.sent_k[i],
+                sender: self.sender[i],
+                receiver: self.receiver,
+                seq: self.seq[i],
+                class: self.class[i],
+                delivered: self.delivered[i],
+                reason: self.reason[i],
+                _pad: 0,
+                latency_ticks: self.latency_ticks[i],
+                _pad2: 0,
+                distance_m: self.distance_m[i],
+            }
+        }
+
+        /// Whether every column has the same length (a damaged file may say otherwise).
+        fn columns_agree(&self) -> bool {
+            let n = self.len();
+            [
+                self.sent_k.len(),
+                self.seq.len(),
+                self.class.len(),
+                self.delivered.len(),
+                self.reason.len(),
+                self.latency_ticks.len(),
+                self.distance_m.len(),
+            ]
+            .iter()
+            .all(|&l| l == n)
+        }
+    }
 
     fn some_decisions() -> Vec<Decision> {
         (0..5u32)
