@@ -708,7 +708,17 @@ fn inspect_plot(file: &Path, out: Option<PathBuf>) -> ExitCode {
             println!("{}\n{}", png.display(), svg.display());
             ExitCode::SUCCESS
         }
-        Err(e) => bad_input(format!("{}: {e:#}", file.display())),
+        // The reader's errors name the file already, the figure's own ones do not:
+        // name it once either way.
+        Err(e) => {
+            let text = format!("{e:#}");
+            let name = file.display().to_string();
+            if text.contains(&name) {
+                bad_input(text)
+            } else {
+                bad_input(format!("{name}: {text}"))
+            }
+        }
     }
 }
 
@@ -723,7 +733,18 @@ fn inspect_export(file: &Path, dir: &Path) -> ExitCode {
             }
             ExitCode::SUCCESS
         }
-        Err(e) => failure(e),
+        Err(e) => {
+            // Missing or not MCAP: the user's input. The reader's error alone names the
+            // file once, without the "exporting the recording" context naming it again.
+            let unreadable = e
+                .chain()
+                .find_map(|c| c.downcast_ref::<plant::reader::ReadError>())
+                .map(ToString::to_string);
+            match unreadable {
+                Some(why) => bad_input(why),
+                None => failure(e),
+            }
+        }
     }
 }
 

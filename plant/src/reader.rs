@@ -40,6 +40,10 @@ pub enum Ending {
         problem: String,
         /// Log time of the last message recovered (ns), if any.
         last_log_time_ns: Option<u64>,
+        /// The data section was read to its end (its DataEnd record, or a record only
+        /// the summary section holds, came with no message after it): every message
+        /// is there, only the summary and index after the data are lost.
+        data_complete: bool,
     },
 }
 
@@ -53,16 +57,20 @@ impl Ending {
                 file_bytes,
                 problem,
                 last_log_time_ns,
+                data_complete,
             } => Some(format!(
                 "warning: {}: the recording is cut short or damaged at byte {at_byte} of \
                  {file_bytes} ({problem}); {}",
                 path.display(),
-                match last_log_time_ns {
-                    Some(t) => format!(
+                match (*data_complete, *last_log_time_ns) {
+                    (true, _) => "it ends after its data section: every message was \
+                                  recovered, only the summary and index after it are lost"
+                        .to_string(),
+                    (false, Some(t)) => format!(
                         "every message up to t = {:.3} s was recovered, later ones are lost",
-                        *t as f64 * 1e-9
+                        t as f64 * 1e-9
                     ),
-                    None => "no message could be recovered".to_string(),
+                    (false, None) => "no message could be recovered".to_string(),
                 }
             )),
         }
@@ -177,12 +185,16 @@ fn for_each_unnamed(
     let mut fed: u64 = 0;
     let mut eof = false;
     let mut last_log_time_ns = None;
-    let cut = |fed: u64, problem: String, last: Option<u64>| Ending::CutShort {
-        at_byte: fed.min(file_bytes),
-        file_bytes,
-        problem: printable(&problem),
-        last_log_time_ns: last,
-    };
+    // Past the data section: a cut from here on loses no message.
+    let mut data_complete = false;
+    let cut =
+        |fed: u64, problem: String, last: Option<u64>, data_complete: bool| Ending::CutShort {
+            at_byte: fed.min(file_bytes),
+            file_bytes,
+            problem: printable(&problem),
+            last_log_time_ns: last,
+            data_complete,
+        };
     loop {
         let Some(event) = reader.next_event() else {
             return Ok(Ending::Complete);
@@ -195,7 +207,7 @@ fn for_each_unnamed(
                 } else {
                     e.to_string()
                 };
-                return Ok(cut(fed, problem, last_log_time_ns));
+                return Ok(cut(fed, problem, last_log_time_ns, data_complete));
             }
         };
         match event {
@@ -205,6 +217,7 @@ fn for_each_unnamed(
                         fed,
                         "the file ends in the middle of a record".into(),
                         last_log_time_ns,
+                        data_complete,
                     ));
                 }
                 let buf = reader.insert(want.clamp(1, READ_BYTES));
@@ -228,7 +241,9 @@ fn for_each_unnamed(
             LinearReadEvent::Record { data, opcode } => {
                 let record = match mcap::parse_record(opcode, data) {
                     Ok(r) => r,
-                    Err(e) => return Ok(cut(fed, e.to_string(), last_log_time_ns)),
+                    Err(e) => {
+                        return Ok(cut(fed, e.to_string(), last_log_time_ns, data_complete));
+                    }
                 };
                 let linked = match record {
                     Record::Schema { header, data } => {
@@ -250,14 +265,29 @@ fn for_each_unnamed(
                         )),
                     },
                     Record::Metadata(m) => Ok(Some(Err(m))),
+                    // Records of the end of the data section and of the summary section.
+                    Record::DataEnd(_)
+                    | Record::Statistics(_)
+                    | Record::ChunkIndex(_)
+                    | Record::MetadataIndex(_)
+                    | Record::AttachmentIndex(_)
+                    | Record::SummaryOffset(_)
+                    | Record::Footer(_) => {
+                        data_complete = true;
+                        Ok(None)
+                    }
                     _ => Ok(None),
                 };
                 let keep_going = match linked {
-                    Err(e) => return Ok(cut(fed, e.to_string(), last_log_time_ns)),
+                    Err(e) => {
+                        return Ok(cut(fed, e.to_string(), last_log_time_ns, data_complete));
+                    }
                     Ok(None) => true,
                     Ok(Some(Ok(msg))) => {
                         let go = on_item(Item::Message(&msg))?;
                         last_log_time_ns = Some(msg.log_time);
+                        // A message after it: that end was damage, not the end.
+                        data_complete = false;
                         go
                     }
                     Ok(Some(Err(meta))) => on_item(Item::Metadata(&meta))?,
@@ -335,5 +365,41 @@ mod tests {
         );
         let missing = dir.path().join("missing.mcap");
         assert!(matches!(open(&missing), Err(ReadError::Io { .. })));
+    }
+
+    #[test]
+    fn a_cut_after_the_data_section_says_no_message_was_lost() {
+        let src = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../tests/corpus/mcap/coop_lossy.mcap");
+        let bytes = std::fs::read(&src).unwrap();
+        // The footer's summary start: the DataEnd record (13 bytes) is right before it.
+        let footer = bytes.len() - 37;
+        let summary_start =
+            u64::from_le_bytes(bytes[footer + 9..footer + 17].try_into().unwrap()) as usize;
+        let dir = tempfile::tempdir().unwrap();
+        let cut = dir.path().join("cut.mcap");
+        let warning_at = |at: usize| {
+            std::fs::write(&cut, &bytes[..at]).unwrap();
+            let mut n = 0u64;
+            let ending = for_each(&cut, |item| {
+                n += u64::from(matches!(item, Item::Message(_)));
+                Ok(true)
+            })
+            .unwrap();
+            (n, ending.warning(&cut).unwrap())
+        };
+        let (all, _) = warning_at(bytes.len() - 1);
+        for at in [summary_start, summary_start + 100, bytes.len() - 1] {
+            let (n, w) = warning_at(at);
+            assert_eq!(n, all, "cut at {at}");
+            assert!(w.contains("cut short or damaged"), "{w}");
+            assert!(
+                w.contains("every message was recovered"),
+                "cut at {at}: {w}"
+            );
+        }
+        // Before its DataEnd the reader cannot tell whether more chunks were to come.
+        let (_, w) = warning_at(summary_start - 13);
+        assert!(w.contains("later ones are lost"), "{w}");
     }
 }

@@ -2,7 +2,9 @@
 //! summary section (statistics, channels, metadata index) and the `run_totals`
 //! metadata the recorder writes at the end, without reading a single chunk. A file
 //! without them (cut short, or from an older version) is scanned in one streaming
-//! pass instead, and the summary says which way it was answered.
+//! pass instead, and the summary says which way it was answered. So is a file whose
+//! summary section does not match the CRC in its footer, with a warning: one flipped
+//! bit in the statistics is a plausible count, and a wrong one.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -70,6 +72,20 @@ pub struct Summary {
 /// closing magic.
 const FOOTER_BYTES: u64 = 1 + 8 + 8 + 8 + 4 + 8;
 
+/// Footer bytes the summary CRC covers after the section: opcode, length, summary
+/// start and summary offset start (everything before the CRC itself).
+const FOOTER_CRC_BYTES: usize = 1 + 8 + 8 + 8;
+
+/// What the summary section of a file is good for.
+enum Section {
+    /// Intact and ours: the summary is answered from it.
+    Usable(Indexed),
+    /// None (a file cut short), or not ours (no `run_totals`): scanned, nothing to say.
+    Absent,
+    /// Its bytes do not give the CRC the footer holds: nothing in it can be believed.
+    Damaged { stored: u32, computed: u32 },
+}
+
 /// What the summary section gives: per-channel topics and counts, and the metadata.
 struct Indexed {
     topics: BTreeMap<u16, String>,
@@ -81,30 +97,46 @@ struct Indexed {
 
 pub fn summarize(path: &Path) -> Result<Summary> {
     let (_, bytes) = reader::open(path)?;
-    // A summary section that is missing, damaged or not ours: scan the file instead.
-    let fast = from_summary_section(path, bytes)
-        .ok()
-        .flatten()
-        .and_then(|ix| fast(path, bytes, ix).ok());
-    let mut s = match fast {
-        Some(s) => s,
-        None => scan(path, bytes)?,
+    // A summary section that is missing, unreadable or not ours: scan the file instead.
+    let section = from_summary_section(path, bytes).unwrap_or(Section::Absent);
+    let mut s = match section {
+        Section::Usable(ix) => match fast(path, bytes, ix) {
+            Ok(s) => s,
+            Err(_) => scan(path, bytes)?,
+        },
+        Section::Absent => scan(path, bytes)?,
+        Section::Damaged { stored, computed } => {
+            let mut s = scan(path, bytes)?;
+            let damaged = format!(
+                "warning: {}: the summary section is damaged (CRC mismatch: the footer \
+                 holds {stored:#010x}, the section gives {computed:#010x}); answered by \
+                 scanning the chunks instead",
+                path.display()
+            );
+            // The scan's own warning, if any, is about the rest of the file: keep both.
+            s.warning = Some(match s.warning.take() {
+                Some(w) => format!("{damaged}\n{w}"),
+                None => damaged,
+            });
+            s
+        }
     };
     manifest(path, &mut s);
     Ok(s)
 }
 
-/// The summary section of a complete recording with our `run_totals`, or None.
-fn from_summary_section(path: &Path, bytes: u64) -> Result<Option<Indexed>> {
+/// The summary section of a complete recording with our `run_totals`, checked
+/// against the footer's CRC.
+fn from_summary_section(path: &Path, bytes: u64) -> Result<Section> {
     if bytes < 8 + FOOTER_BYTES {
-        return Ok(None);
+        return Ok(Section::Absent);
     }
     let mut f = File::open(path).with_context(|| format!("opening {}", path.display()))?;
     let mut tail = [0u8; FOOTER_BYTES as usize];
     f.seek(SeekFrom::End(-(FOOTER_BYTES as i64)))?;
     f.read_exact(&mut tail)?;
     if &tail[29..] != mcap::MAGIC || tail[0] != mcap::records::op::FOOTER {
-        return Ok(None);
+        return Ok(Section::Absent);
     }
     let summary_start = u64::from_le_bytes(tail[9..17].try_into().expect("8 bytes"));
     // Our summary sections hold a few kB; a damaged offset that makes one huge is
@@ -113,11 +145,23 @@ fn from_summary_section(path: &Path, bytes: u64) -> Result<Option<Indexed>> {
         || summary_start >= bytes - FOOTER_BYTES
         || bytes - FOOTER_BYTES - summary_start > crate::reader::RECORD_LIMIT_BYTES as u64
     {
-        return Ok(None);
+        return Ok(Section::Absent);
     }
     let mut section = vec![0u8; (bytes - FOOTER_BYTES - summary_start) as usize];
     f.seek(SeekFrom::Start(summary_start))?;
     f.read_exact(&mut section)?;
+    // MCAP: the CRC of the section and of the footer up to the CRC field; 0 when the
+    // writer computed none (ours always does).
+    let stored = u32::from_le_bytes(tail[25..29].try_into().expect("4 bytes"));
+    if stored != 0 {
+        let mut crc = crc32fast::Hasher::new();
+        crc.update(&section);
+        crc.update(&tail[..FOOTER_CRC_BYTES]);
+        let computed = crc.finalize();
+        if computed != stored {
+            return Ok(Section::Damaged { stored, computed });
+        }
+    }
     let mut ix = Indexed {
         topics: BTreeMap::new(),
         counts: BTreeMap::new(),
@@ -149,7 +193,7 @@ fn from_summary_section(path: &Path, bytes: u64) -> Result<Option<Indexed>> {
         };
         // Damaged offsets must neither wrap around nor size a huge buffer.
         if length < 9 || offset.checked_add(length).is_none_or(|end| end > bytes) {
-            return Ok(None);
+            return Ok(Section::Absent);
         }
         let mut rec = vec![0u8; length as usize];
         f.seek(SeekFrom::Start(offset))?;
@@ -158,7 +202,11 @@ fn from_summary_section(path: &Path, bytes: u64) -> Result<Option<Indexed>> {
             *target = m.metadata;
         }
     }
-    Ok((have_stats && !ix.run.is_empty() && !ix.totals.is_empty()).then_some(ix))
+    if have_stats && !ix.run.is_empty() && !ix.totals.is_empty() {
+        Ok(Section::Usable(ix))
+    } else {
+        Ok(Section::Absent)
+    }
 }
 
 fn identity(path: &Path, bytes: u64, run: &BTreeMap<String, String>) -> Summary {
@@ -246,7 +294,8 @@ fn sort_topics(topics: &mut [TopicSummary]) {
     topics.sort_by_key(|t| key(&t.topic));
 }
 
-/// One streaming pass: for a file cut short, or one without `run_totals`.
+/// One streaming pass: for a file cut short, one without `run_totals`, or one whose
+/// summary section is damaged.
 fn scan(path: &Path, bytes: u64) -> Result<Summary> {
     let mut run = BTreeMap::new();
     let mut per_topic: BTreeMap<String, (u64, u64, u64)> = BTreeMap::new();

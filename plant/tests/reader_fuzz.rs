@@ -9,6 +9,7 @@
 //! Rounds: `V2X_FUZZ_ROUNDS` (default 300, what CI runs), or as many as fit in
 //! `V2X_FUZZ_SECS` seconds. Recorded runs are in `BENCHMARKS.md` ("Hostile input").
 
+use std::collections::BTreeMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -140,6 +141,107 @@ fn the_corpus_reads_as_expected() {
         let cut = path.file_name().is_some_and(|n| n == "cut_short.mcap");
         assert_eq!(s.complete, !cut, "{}", path.display());
     }
+}
+
+/// Where the summary section of a complete recording starts and where its footer
+/// does, or None for a file without a footer (cut short).
+fn summary_section(b: &[u8]) -> Option<(usize, usize)> {
+    // Footer: opcode, length, summary start, summary offset start, CRC; then magic.
+    let footer = b.len().checked_sub(8 + 1 + 8 + 8 + 8 + 4)?;
+    if !b.ends_with(mcap::MAGIC) || b[footer] != mcap::records::op::FOOTER {
+        return None;
+    }
+    let start = u64::from_le_bytes(b[footer + 9..footer + 17].try_into().unwrap()) as usize;
+    (start > 8 && start < footer).then_some((start, footer))
+}
+
+/// The offset of the first record with `opcode` in `b[from..to]`, walking records.
+fn record_at(b: &[u8], from: usize, to: usize, opcode: u8) -> usize {
+    let mut at = from;
+    while at + 9 <= to {
+        if b[at] == opcode {
+            return at;
+        }
+        at += 9 + u64::from_le_bytes(b[at + 1..at + 9].try_into().unwrap()) as usize;
+    }
+    panic!("no record {opcode:#04x} in bytes {from}..{to}");
+}
+
+/// Messages per topic, as `inspect dump` writes them.
+fn dumped(path: &Path) -> BTreeMap<String, u64> {
+    let mut out = Vec::new();
+    dump::dump(path, &dump::Filter::default(), &mut out).unwrap();
+    let mut n = BTreeMap::new();
+    for line in out.split(|b| *b == b'\n').filter(|l| !l.is_empty()) {
+        let v: serde_json::Value = serde_json::from_slice(line).unwrap();
+        let topic = v["topic"].as_str().unwrap().to_string();
+        *n.entry(topic).or_insert(0) += 1;
+    }
+    n
+}
+
+/// Messages per topic, as the summary reports them (topics without any left out: the
+/// summary section lists every channel, a scan only those it saw a message on).
+fn summarized(s: &summary::Summary) -> BTreeMap<String, u64> {
+    s.topics
+        .iter()
+        .filter(|t| t.messages > 0)
+        .map(|t| (t.topic.clone(), t.messages))
+        .collect()
+}
+
+#[test]
+fn a_damaged_summary_section_is_not_believed() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = dir.path().join("case.mcap");
+    let mut files = 0;
+    for (path, src) in corpus() {
+        let Some((start, footer)) = summary_section(&src) else {
+            continue;
+        };
+        files += 1;
+        let name = path.display();
+        let intact = summary::summarize(&path).unwrap();
+        assert_eq!(intact.answered_from, "summary section", "{name}");
+        let want = dumped(&path);
+        assert_eq!(summarized(&intact), want, "{name}");
+        let total: u64 = want.values().sum();
+
+        // The audit's case: one bit of the statistics' message count, a plausible and
+        // wrong count (+ 2^20) that only the CRC tells apart.
+        let stats = record_at(&src, start, footer, mcap::records::op::STATISTICS);
+        let mut damaged = src.clone();
+        damaged[stats + 9 + 2] ^= 0x10;
+        std::fs::write(&case, &damaged).unwrap();
+        let s = summary::summarize(&case).unwrap();
+        assert_eq!(s.messages, total, "{name}: the damaged statistics");
+        assert_eq!(s.answered_from, "full scan", "{name}");
+        let warning = s.warning.clone().unwrap_or_default();
+        assert!(
+            warning.contains("summary section is damaged") && warning.contains("CRC mismatch"),
+            "{name}: {warning}"
+        );
+
+        // One bit anywhere in the section, or in the footer field the CRC covers after
+        // it: never believed, always the counts of the messages themselves.
+        let places = (start..footer).step_by(29).chain(footer + 17..footer + 25);
+        for at in places {
+            let mut damaged = src.clone();
+            damaged[at] ^= 1 << (at % 8);
+            std::fs::write(&case, &damaged).unwrap();
+            let s =
+                summary::summarize(&case).unwrap_or_else(|e| panic!("{name}, bit at {at}: {e:#}"));
+            let warning = s.warning.clone().unwrap_or_default();
+            assert!(
+                warning.contains("summary section is damaged"),
+                "{name}, bit at {at}: {warning}"
+            );
+            assert_eq!(s.answered_from, "full scan", "{name}, bit at {at}");
+            assert_eq!(s.messages, total, "{name}, bit at {at}");
+            assert_eq!(summarized(&s), dumped(&case), "{name}, bit at {at}");
+        }
+    }
+    assert!(files >= 2, "the corpus has too few complete recordings");
 }
 
 #[test]

@@ -220,20 +220,36 @@ fn files_cut_short_or_damaged_give_every_whole_chunk_and_never_panic() {
     let ends = chunk_ends(coop);
     let dir = tempfile::tempdir().unwrap();
     let cut = dir.path().join("cut.mcap");
+    // Where the run metadata record ends: before it, `metrics` has nothing to report on.
+    let run_metadata_end = {
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let run = summary
+            .metadata_indexes
+            .iter()
+            .find(|m| m.name == "run")
+            .expect("the run metadata is indexed");
+        run.offset + run.length
+    };
 
     // Cut at 40 places across the file, at the first bytes, and inside the footer.
     let len = bytes.len() as u64;
     let mut offsets: Vec<u64> = (1..40).map(|i| len * i / 40 + i * 7).collect();
     offsets.extend([0, 5, 8, 9, 100, 2000, len - 1, len - 20]);
+    offsets.extend([run_metadata_end - 1, run_metadata_end]);
     for at in offsets {
         std::fs::write(&cut, &bytes[..at as usize]).unwrap();
-        let o = inspect(&["dump"], &cut);
-        let code = o.status.code();
+        // Shorter than the 8 bytes of magic: not MCAP, exit 2 for every command.
         if at < 8 {
-            assert_eq!(code, Some(2), "cut at {at}: not MCAP");
-            assert!(String::from_utf8_lossy(&o.stderr).contains("not an MCAP recording"));
+            for cmd in ["dump", "summary", "metrics"] {
+                let o = inspect(&[cmd], &cut);
+                assert_eq!(o.status.code(), Some(2), "{cmd} cut at {at}: not MCAP");
+                let err = String::from_utf8_lossy(&o.stderr);
+                assert!(err.contains("not an MCAP recording"), "{cmd}: {err}");
+            }
             continue;
         }
+        let o = inspect(&["dump"], &cut);
+        let code = o.status.code();
         assert_eq!(
             code,
             Some(0),
@@ -262,16 +278,35 @@ fn files_cut_short_or_damaged_give_every_whole_chunk_and_never_panic() {
             let err = String::from_utf8_lossy(&o.stderr).to_string();
             assert!(err.contains("cut short or damaged"), "cut at {at}: {err}");
         }
-        for cmd in ["summary", "metrics"] {
-            let o = inspect(&[cmd], &cut);
-            // 2 only when the cut is before the run metadata (nothing to report on).
-            assert!(
-                matches!(o.status.code(), Some(0) | Some(2)),
-                "{cmd} cut at {at}: {:?} {}",
-                o.status,
-                String::from_utf8_lossy(&o.stderr)
-            );
-        }
+
+        // From the magic on, summary scans what is there, as dump does: exit 0, and the
+        // same messages (at least those of every whole chunk before the cut).
+        let o = inspect(&["summary", "--json"], &cut);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "summary cut at {at}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let s: Value = serde_json::from_slice(&o.stdout)
+            .unwrap_or_else(|e| panic!("summary cut at {at}: {e}"));
+        let messages = s["messages"]
+            .as_u64()
+            .unwrap_or_else(|| panic!("summary cut at {at}: {s}"));
+        assert!(messages >= whole, "summary at {at}: {messages} of {whole}");
+        assert_eq!(messages, got.len() as u64, "summary at {at}: not dump's");
+        assert_eq!(s["complete"], false, "summary cut at {at}");
+        assert_eq!(s["answered_from"], "full scan", "summary cut at {at}");
+
+        // metrics: 2 while the run metadata is not whole (nothing to report on), 0 on.
+        let o = inspect(&["metrics", "--json"], &cut);
+        let want = if at >= run_metadata_end { 0 } else { 2 };
+        assert_eq!(
+            o.status.code(),
+            Some(want),
+            "metrics cut at {at}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
     }
 
     // Damage: bytes overwritten at 30 pseudo-random places, one file each.
@@ -320,4 +355,27 @@ fn files_cut_short_or_damaged_give_every_whole_chunk_and_never_panic() {
         assert!(err.contains("not an MCAP recording"), "{cmd}: {err}");
         assert!(err.contains("paper.toml"), "{cmd}: {err}");
     }
+}
+
+#[test]
+fn export_and_plot_refuse_a_file_that_is_not_mcap_and_name_it_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("empty.mcap");
+    std::fs::write(&empty, b"").unwrap();
+    let toml = dir.path().join("fleet.mcap");
+    std::fs::copy(repo_root().join("fleets/paper.toml"), &toml).unwrap();
+    let csv = dir.path().join("csv");
+    let export = ["export", "--csv", csv.to_str().unwrap()];
+    for file in [&empty, &toml] {
+        let name = file.display().to_string();
+        for args in [&export[..], &["plot"][..]] {
+            let o = inspect(args, file);
+            let err = String::from_utf8_lossy(&o.stderr);
+            // The user's input: exit 2, not 1.
+            assert_eq!(o.status.code(), Some(2), "{args:?} {name}: {err}");
+            assert!(err.contains("not an MCAP recording"), "{args:?}: {err}");
+            assert_eq!(err.matches(name.as_str()).count(), 1, "{args:?}: {err}");
+        }
+    }
+    assert!(!csv.exists(), "nothing is written");
 }
