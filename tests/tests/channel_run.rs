@@ -13,7 +13,7 @@ use common::*;
 use serde_json::Value;
 use shared::channel::{Channel, LinkStates, Outcome, Reception};
 use shared::faults::FaultPlan;
-use shared::msg::{MsgClass, RSU_ID};
+use shared::msg::{Mode, ModeReason, MsgClass, RSU_ID};
 
 const LIMIT: Duration = Duration::from_secs(600);
 
@@ -80,6 +80,96 @@ fn find_change<'a>(
             let mine: Vec<_> = changes.iter().filter(|c| c.car == car).collect();
             panic!("car {car}: no change to {to} ({reason}) in {window_s:?}: {mine:#?}")
         })
+}
+
+/// One change of a car's (mode, reason): log time (ns), car, from, from_reason, to,
+/// reason. `from` and `from_reason` are "" for the car's first command.
+type Transition = (u64, u64, String, String, String, String);
+
+/// The mode changes of a recording, found two ways. First, walked from every car's
+/// recorded commands (`/vehicle/<id>/cmd`, with mode and reason as numbers) in time
+/// order. Second, as the plant's `mode_change` events on `/plant/events`. Each list is
+/// sorted by time, then car.
+fn mode_changes_two_ways(file: &Path) -> (Vec<Transition>, Vec<Transition>) {
+    let bytes = std::fs::read(file).unwrap();
+    let mut commands: BTreeMap<u64, Vec<(u64, u8, u8)>> = BTreeMap::new();
+    let mut events: Vec<Transition> = Vec::new();
+    for m in mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+    {
+        let topic = m.channel.topic.as_str();
+        if let Some(car) = topic
+            .strip_prefix("/vehicle/")
+            .and_then(|t| t.strip_suffix("/cmd"))
+        {
+            let c: Value = serde_json::from_slice(&m.data).unwrap();
+            let field = |f: &str| c[f].as_u64().unwrap_or_else(|| panic!("{topic}: {c}")) as u8;
+            commands.entry(car.parse().unwrap()).or_default().push((
+                m.log_time,
+                field("mode"),
+                field("reason"),
+            ));
+        } else if topic == "/plant/events" {
+            let e: Value = serde_json::from_slice(&m.data).unwrap();
+            if e["kind"] == "mode_change" {
+                let name = |f: &str| e[f].as_str().unwrap_or("").to_string();
+                events.push((
+                    m.log_time,
+                    e["car"].as_u64().unwrap(),
+                    name("from"),
+                    name("from_reason"),
+                    name("to"),
+                    name("reason"),
+                ));
+            }
+        }
+    }
+    let mut walked: Vec<Transition> = Vec::new();
+    for (car, mut cmds) in commands {
+        cmds.sort_by_key(|c| c.0);
+        let mut last: Option<(Mode, ModeReason)> = None;
+        for (t, mode, reason) in cmds {
+            let now = (
+                Mode::from_u8(mode).unwrap_or_else(|| panic!("car {car} at {t} ns: mode {mode}")),
+                ModeReason::from_u8(reason)
+                    .unwrap_or_else(|| panic!("car {car} at {t} ns: reason {reason}")),
+            );
+            if last != Some(now) {
+                walked.push((
+                    t,
+                    car,
+                    last.map_or("", |l| l.0.name()).to_string(),
+                    last.map_or("", |l| l.1.name()).to_string(),
+                    now.0.name().to_string(),
+                    now.1.name().to_string(),
+                ));
+                last = Some(now);
+            }
+        }
+    }
+    walked.sort_by_key(|c| (c.0, c.1));
+    events.sort_by_key(|c| (c.0, c.1));
+    (walked, events)
+}
+
+/// Checks that every change of mode, or of its reason, in the recorded commands is a
+/// `mode_change` event with that reason for the same car at the same tick, and that
+/// there are no other mode_change events. Returns how many changes there are.
+fn assert_every_mode_change_is_an_event(file: &Path) -> usize {
+    let (walked, events) = mode_changes_two_ways(file);
+    let n = walked.len().max(events.len());
+    if let Some(i) = (0..n).find(|&i| walked.get(i) != events.get(i)) {
+        panic!(
+            "{} mode changes in the commands, {} events; first difference at #{i}:\n\
+             commands: {:?}\nevents:   {:?}",
+            walked.len(),
+            events.len(),
+            walked.get(i),
+            events.get(i)
+        );
+    }
+    walked.len()
 }
 
 /// Every recorded decision, in recording order.
@@ -313,6 +403,11 @@ fn coop_stays_safe_under_loss_and_latency_and_a_silent_leader() {
     // for up to 1 s after its last BSM, then drive by ACC until it is heard again; car
     // 1 itself hears no SPaT and brakes for the line 2 s in, until its radio returns.
     let changes = mode_changes(&out);
+    // Every change of mode (or of its reason) in the recorded commands is an event.
+    // The count also includes each car's first command and the changes asserted below.
+    let n = assert_every_mode_change_is_an_event(&out);
+    assert!(n >= 16 + 8, "only {n} mode changes");
+    let mut car2_acc_s = f64::NAN;
     for car in [2, 4] {
         let x = find_change(
             &changes,
@@ -324,8 +419,26 @@ fn coop_stays_safe_under_loss_and_latency_and_a_silent_leader() {
         let a = find_change(&changes, car, "acc", "reference_lost", (x.t_s, 13.2));
         assert_eq!(a.from, "extrapolating");
         assert!(a.t_s - x.t_s <= 1.0, "{x:?} {a:?}");
+        if car == 2 {
+            car2_acc_s = a.t_s;
+        }
     }
     find_change(&changes, 4, "consensus", "nominal", (17.0, 17.5));
+    // Car 2 follows car 1 in its lane. It stays on ACC until it hears car 1 again,
+    // which happens when the silence ends at 17.0 s (with car 4). Then it rejoins
+    // under the consensus law, reason nominal. Behind a car that has been braking for
+    // the line, the radar layers may override the law on that tick (`gap_control`,
+    // still nominal). So either mode counts, within 1 s of the silence's end.
+    let rejoin = changes
+        .iter()
+        .find(|c| c.car == 2 && c.t_s > car2_acc_s)
+        .unwrap_or_else(|| panic!("car 2 never leaves acc after {car2_acc_s} s"));
+    assert_eq!(rejoin.from, "acc", "{rejoin:?}");
+    assert!(
+        ["consensus", "gap_control"].contains(&rejoin.to.as_str()) && rejoin.reason == "nominal",
+        "car 2 does not rejoin the string: {rejoin:?}"
+    );
+    assert!((17.0..=18.0).contains(&rejoin.t_s), "{rejoin:?}");
     find_change(&changes, 1, "stop_at_line", "spat_lost", (13.9, 14.3));
     find_change(&changes, 1, "eco_approach", "nominal", (17.0, 17.5));
     assert_eq!(t["red_light_violations"], 0, "{t}");
@@ -357,6 +470,10 @@ fn coop_survives_the_rsu_going_down_for_17_s() {
     assert!(t["min_gap_m"].as_f64().unwrap() >= 2.0, "{t}");
     assert_eq!(t["finished"], 16, "{t}");
     let changes = mode_changes(&out);
+    // Every change of mode (or of its reason) in the recorded commands is an event.
+    // The count includes each car's first command and the changes asserted below.
+    let n = assert_every_mode_change_is_an_event(&out);
+    assert!(n >= 16 + 14, "only {n} mode changes");
     // No SPaT for 2 s: the cluster leaders brake for the line.
     for car in [1, 16] {
         find_change(&changes, car, "stop_at_line", "spat_lost", (6.9, 7.2));

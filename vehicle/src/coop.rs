@@ -727,4 +727,169 @@ mod tests {
         let cmd = c.step(&s, &inbox);
         assert_eq!(mode_of(&cmd), (Mode::Consensus, ModeReason::Nominal));
     }
+
+    /// Eq. 22 takes tau(t) as the reference BSM's age plus the actuator delay. The same
+    /// BSM (same reported position and speed) is heard 10 ms or 300 ms ago. The law
+    /// holds d_g = b v_j (t_g + tau) behind the *reported* position, with
+    /// t_g = t_h - (l_f + l_r) / v_j - tau - age. So an older BSM, whose sender has
+    /// driven further since it sent it, leaves a shorter gap to the reported position,
+    /// and the car asks for more acceleration: K b v_j more per second of age, while
+    /// the spacing term is linear.
+    #[test]
+    fn consensus_law_takes_tau_from_the_reference_bsm_age() {
+        let k = 1000;
+        // Both at 12 m/s. The reference's rear is 7 m ahead of our front bumper (its
+        // antenna is 2 m ahead of its rear).
+        let x_ref = 300.0 - 100.0 + 7.0 + 2.0;
+        // What the controller commands with the reference's BSM sent at `sent_k`.
+        let commanded = |sent_k: u64| -> f64 {
+            let (mut c, s, mut inbox) = scene(k, Role::Follower);
+            let b = reference_bsm(sent_k, x_ref);
+            inbox.put_bsm(b);
+            let cmd = c.step(&s, &inbox);
+            assert_eq!(
+                mode_of(&cmd),
+                (Mode::Consensus, ModeReason::Nominal),
+                "BSM sent at tick {sent_k}: {cmd:?}"
+            );
+            // No safety layer binds here (no radar target, far from the line), so
+            // the command is the consensus law's.
+            let plan = inbox.plan.unwrap();
+            assert_eq!(cmd.accel_mps2, c.consensus_accel(&s, &plan, &b));
+            cmd.accel_mps2
+        };
+        // Eq. 22 written out with tau = age + actuator delay (module docs).
+        let p = Fleet::paper().cars[1].params.clone();
+        let (x_i, v_i, v_j) = (300.0 - 100.0 - p.antenna_to_front_m, 12.0, 12.0);
+        let lengths = p.antenna_to_front_m + (5.0 - p.antenna_to_front_m);
+        let t_h = 1.0f64.max(p.headway_coop_s);
+        let law = |age: f64| -> f64 {
+            let tau = age + p.actuator_delay_s;
+            let t_g = t_h - lengths / v_j - tau - age;
+            let d_g = (v_j * (t_g + tau) * p.braking_factor).max(p.d_safe_m);
+            let e_x = x_ref - x_i - lengths - d_g;
+            let closing = e_x.signum()
+                * (e_x.abs() / GAMMA).min((2.0 * APPROACH_DECEL_MPS2 * e_x.abs()).sqrt());
+            GAMMA * K_CONSENSUS * (closing + v_j - v_i)
+        };
+
+        let (fresh, old) = (commanded(k - 1), commanded(k - 30));
+        let (age_fresh, age_old) = (1.0 * STEP, 30.0 * STEP);
+        for (a, age) in [(fresh, age_fresh), (old, age_old)] {
+            let want = law(age);
+            assert!((a - want).abs() < 1e-9, "age {age} s: {a} vs Eq. 22 {want}");
+        }
+        // The older BSM asks for more acceleration (0.048 vs 1.44 m/s^2 here), by
+        // exactly K b v_j per second of age.
+        assert!(old > fresh + 1.0, "300 ms old: {old}, 10 ms old: {fresh}");
+        let per_s = K_CONSENSUS * p.braking_factor * v_j;
+        assert!(
+            ((old - fresh) - per_s * (age_old - age_fresh)).abs() < 1e-9,
+            "{old} - {fresh} != {per_s} x {}",
+            age_old - age_fresh
+        );
+    }
+
+    /// The fallback keeps a larger headway than consensus. The same car is behind the
+    /// same reference (12 m/s, 10 m bumper gap, both at 12 m/s), for 15 s of simple
+    /// kinematics with the plant's actuator (its delay, jerk and acceleration bounds).
+    /// When it hears the reference every tick, the consensus law closes to the 1 s
+    /// string, a gap of v t_h - (l_f + l_r) = 7 m. With the reference lost, ACC at the
+    /// Ego-EAD headway brakes at once and only opens the gap.
+    #[test]
+    fn acc_fallback_keeps_a_larger_gap_than_consensus() {
+        let k0 = 1000;
+        let v_ref = 12.0;
+        let g0 = 10.0;
+        // (first commanded acceleration, smallest gap, last gap)
+        let follow = |heard: bool| -> (f64, f64, f64) {
+            let (mut c, s0, mut inbox) = scene(k0, Role::Follower);
+            let p = c.params.clone();
+            let delay = (p.actuator_delay_s / STEP).round() as usize;
+            let mut queue = std::collections::VecDeque::from(vec![0.0f64; delay]);
+            // 400 m before the line: no stop-line guard binds within the run.
+            let (mut x, mut v, mut a) = (300.0 - 400.0, 12.0f64, 0.0f64);
+            let mut ref_front = x + g0 + 5.0;
+            let (mut first, mut min_gap) = (f64::NAN, f64::INFINITY);
+            for n in 0..1500u64 {
+                let k = k0 + n;
+                let gap = ref_front - 5.0 - x;
+                min_gap = min_gap.min(gap);
+                if heard {
+                    // Its BSM of the last tick (antenna 3 m behind its front).
+                    inbox.put_bsm(Bsm {
+                        accel_mps2: 0.0,
+                        ..reference_bsm(k - 1, ref_front - v_ref * STEP - 3.0)
+                    });
+                }
+                // The plan is re-broadcast: it never expires here.
+                let mut e = inbox.plan.unwrap();
+                e.k = k;
+                inbox.plan = Some(e);
+                let s = Sensed {
+                    k,
+                    t_s: k as f64 * STEP,
+                    x_front_m: x,
+                    speed_mps: v,
+                    accel_mps2: a,
+                    has_lead: 1,
+                    gap_m: gap,
+                    rel_speed_mps: v_ref - v,
+                    lead_accel_mps2: 0.0,
+                    ..s0
+                };
+                let cmd = c.step(&s, &inbox);
+                let (mode, reason) = mode_of(&cmd);
+                if heard {
+                    // The radar layers may override the law (still nominal).
+                    assert!(
+                        matches!(mode, Mode::Consensus | Mode::GapControl)
+                            && reason == ModeReason::Nominal,
+                        "tick {n}: {cmd:?}"
+                    );
+                } else {
+                    assert_eq!(
+                        (mode, reason),
+                        (Mode::Acc, ModeReason::ReferenceLost),
+                        "tick {n}: {cmd:?}"
+                    );
+                }
+                if n == 0 {
+                    first = cmd.accel_mps2;
+                }
+                // The plant's actuator: delayed, then jerk- and accel-bounded.
+                queue.push_back(cmd.accel_mps2);
+                let wanted = queue.pop_front().unwrap();
+                let da = p.jerk_max_mps3 * STEP;
+                a = wanted
+                    .clamp(a - da, a + da)
+                    .clamp(-p.d_max_mps2, p.a_max_mps2);
+                if v + a * STEP < 0.0 {
+                    a = -v / STEP;
+                }
+                x += v * STEP + 0.5 * a * STEP * STEP;
+                v = (v + a * STEP).max(0.0);
+                ref_front += v_ref * STEP;
+            }
+            (first, min_gap, ref_front - 5.0 - x)
+        };
+        let (cons_first, cons_min, cons_last) = follow(true);
+        let (acc_first, acc_min, acc_last) = follow(false);
+        // At the start the consensus law closes the 10 m gap, and ACC brakes.
+        assert!(
+            cons_first > 0.5 && acc_first < -1.0,
+            "consensus {cons_first}, acc {acc_first} m/s^2"
+        );
+        assert!(acc_first < cons_first);
+        // Consensus settles at its 1 s string: 7 m.
+        assert!((cons_last - 7.0).abs() < 0.2, "consensus gap {cons_last} m");
+        assert!(cons_min > 6.5, "consensus min gap {cons_min} m");
+        // ACC never closes in. It ends beyond its radar gap at 12 m/s:
+        // s0 + v T = 3 + 12 m.
+        assert!(acc_min >= g0 - 0.05, "acc min gap {acc_min} m");
+        assert!(
+            acc_last > 15.0 && acc_last > cons_last + 5.0,
+            "acc gap {acc_last} m, consensus {cons_last} m"
+        );
+    }
 }
