@@ -31,7 +31,7 @@ pub const REBROADCAST_S: f64 = 1.0;
 /// A car that could not stop before the line even braking at d_max (with a metre to
 /// spare) crosses now, whatever a new plan said.
 fn committed(c: &CarObs) -> bool {
-    c.d0_m > 0.0 && c.d0_m < c.v_mps * c.v_mps / (2.0 * c.d_max_mps2) + 1.0
+    shared::arrival::committed_to_line(c.d0_m, c.v_mps, c.d_max_mps2)
 }
 
 pub struct CoopPlanner {
@@ -185,14 +185,11 @@ impl CoopPlanner {
                 .map_or(f64::NAN, |s| s.t_arr_s);
             let last = c.last_arrival_s();
             for s in &c.slots {
-                // Fig. 4: the first car of a lane follows the cluster leader; any
-                // other car follows the car ahead in its lane, as a follower in its
-                // string or, when it cannot close up to the string, as the leader of
-                // a string of its own behind it.
+                // Fig. 4: the first car of a lane leads its string and follows the
+                // cluster leader; every other car follows the car ahead in its lane.
                 let (role, pred, pred_arrival) = match c.predecessor(s.id) {
                     _ if s.id == c.leader => (Role::ClusterLeader, NO_CAR, f64::NAN),
                     None => (Role::StringLeader, c.leader, leader_arrival),
-                    Some(p) if c.starts_string(s) => (Role::StringLeader, p.id, p.t_arr_s),
                     Some(p) => (Role::Follower, p.id, p.t_arr_s),
                 };
                 out.push(PlanEntry {

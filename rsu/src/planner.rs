@@ -81,10 +81,6 @@ pub struct PlanParams {
     pub realistic: bool,
 }
 
-/// Inside a string the headway at the line is the string's headway within this
-/// fraction (the paper's 1 s, within 10 %).
-pub const STRING_HEADWAY_TOL: f64 = 0.1;
-
 /// One car's place in a plan.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Slot {
@@ -113,16 +109,6 @@ impl Cluster {
     /// String leaders: the first car in every lane (the cluster leader among them).
     pub fn string_leaders(&self) -> impl Iterator<Item = &Slot> {
         self.slots.iter().filter(|s| s.seq == 1)
-    }
-
-    /// Whether the car in `slot` leads a string of its own: the first in its lane, or a
-    /// car that cannot close up to its predecessor (its release, not the headway, sets
-    /// its arrival, more than [`STRING_HEADWAY_TOL`] beyond the string's headway), so
-    /// that it reaches the line on its own rather than in the string ahead.
-    pub fn starts_string(&self, slot: &Slot) -> bool {
-        self.predecessor(slot.id).is_none_or(|p| {
-            slot.t_arr_s - p.t_arr_s > self.headway_s * (1.0 + STRING_HEADWAY_TOL) + 1e-9
-        })
     }
 
     /// The car ahead of `id` in its lane's sequence, if any.
@@ -411,15 +397,20 @@ pub fn earliest_arrival_s(now_s: f64, car: &CarObs, params: &PlanParams) -> f64 
 
 /// Time (s) a car that catches up with its string needs beyond the kinematic bound
 /// of [`earliest_time_to_arrival_at_speed`] to settle at its spacing: the consensus
-/// law closes the last metres smoothly (on the paper fleet the tail of a string settles 0.3-0.4 s beyond it).
-pub const JOIN_SETTLE_S: f64 = 0.5;
+/// law closes the last metres smoothly, not at full braking: the paper fleet's
+/// tails, the cars furthest behind their strings, cross 0.6-0.7 s after the bound.
+pub const JOIN_SETTLE_S: f64 = 1.0;
 
 /// The cluster crosses at its leader's approach speed; a car that must join the
 /// string behind it cannot cross faster, so its release is its earliest arrival at
-/// that speed. Sequence again with those releases until the leader stays the same
-/// (it does after one round in practice; three at most).
+/// that speed. Sequence again with those releases, and close every string up
+/// ([`close_strings`]), until the leader and the arrivals stay the same: closing a
+/// string up delays its leader, which slows the string and delays the releases
+/// behind it a little more, so the rounds converge from below (two or three on the
+/// paper fleet; at most [`STRING_SPEED_ROUNDS`]).
 fn resequence_at_string_speed(
     now_s: f64,
+    window_end_s: f64,
     candidates: &[(CarObs, f64)],
     mut seq_cars: Vec<SeqCar>,
     mut slots: Vec<Slot>,
@@ -428,8 +419,8 @@ fn resequence_at_string_speed(
 ) -> (Vec<Slot>, f64) {
     let mut headway_s = params.headway_s;
     let base: Vec<f64> = seq_cars.iter().map(|c| c.release_s).collect();
-    let mut leader = leader_of(&slots, candidates);
-    for _ in 0..3 {
+    for _ in 0..STRING_SPEED_ROUNDS {
+        let leader = leader_of(&slots, candidates);
         let Some(li) = candidates.iter().position(|(c, _)| c.id == leader) else {
             break;
         };
@@ -480,18 +471,54 @@ fn resequence_at_string_speed(
                 base[i]
             };
         }
-        let Some(next) = sequence(&seq_cars, obstacles, &local) else {
+        let Some(mut next) = sequence(&seq_cars, obstacles, &local) else {
             break;
         };
+        close_strings(&mut next, local.headway_s, window_end_s);
+        let settled = leader_of(&next, candidates) == leader
+            && next
+                .iter()
+                .zip(&slots)
+                .all(|(a, b)| a.lane == b.lane && (a.t_arr_s - b.t_arr_s).abs() < 1e-3);
         slots = next;
         headway_s = local.headway_s;
-        let new_leader = leader_of(&slots, candidates);
-        if new_leader == leader {
+        if settled {
             break;
         }
-        leader = new_leader;
     }
     (slots, headway_s)
+}
+
+/// Most rounds of [`resequence_at_string_speed`].
+pub const STRING_SPEED_ROUNDS: usize = 8;
+
+/// Closes every lane's string up so that it crosses at exactly one headway per car
+/// (Sec. III.C: a string of CACC followers behind its string leader). Sequencing
+/// gives each car `max(release, t_prev + h)`; where a car's own release binds, the
+/// string ahead of it would cross with a hole that no follower can keep while it
+/// tracks its predecessor. So the string ahead is delayed until the hole closes:
+/// with `T_1 = max_j (t_j - (j - 1) h)` over the lane's cars in sequence order, car
+/// `j` arrives at `T_1 + (j - 1) h`. That is the least delay that closes every hole
+/// (no car arrives earlier than before, the last one not later), so the sum of
+/// arrivals (Eq. 10) grows by no more than it must. Cars planned after
+/// `window_end_s` are the lane's tail, which the cut (Eq. 17-18) moves to the next
+/// green: they do not delay the string they will leave.
+pub fn close_strings(slots: &mut [Slot], headway_s: f64, window_end_s: f64) {
+    let lanes = slots.iter().map(|s| s.lane + 1).max().unwrap_or(0);
+    for lane in 0..lanes {
+        let in_green = |s: &Slot| s.lane == lane && s.t_arr_s <= window_end_s + GreenWindow::EPS_S;
+        let first = slots
+            .iter()
+            .filter(|s| in_green(s))
+            .map(|s| s.t_arr_s - (s.seq - 1) as f64 * headway_s)
+            .fold(f64::NEG_INFINITY, f64::max);
+        if first == f64::NEG_INFINITY {
+            continue;
+        }
+        for s in slots.iter_mut().filter(|s| in_green(s)) {
+            s.t_arr_s = first + (s.seq - 1) as f64 * headway_s;
+        }
+    }
 }
 
 /// The first car of a lane with the smallest earliest arrival (Sec. III.C).
@@ -551,8 +578,15 @@ pub fn plan_clusters(
         };
         let mut headway_s = params.headway_s;
         if params.realistic {
-            (slots, headway_s) =
-                resequence_at_string_speed(now_s, &candidates, seq_cars, slots, &obstacles, params);
+            (slots, headway_s) = resequence_at_string_speed(
+                now_s,
+                w.end_s,
+                &candidates,
+                seq_cars,
+                slots,
+                &obstacles,
+                params,
+            );
         }
         // The cut (Eq. 17-18): arrivals after the green's end wait for the next one.
         let mut kept = Vec::new();
@@ -660,25 +694,27 @@ mod tests {
         let total: f64 = clusters[0].slots.iter().map(|s| s.t_arr_s).sum();
         assert!(total >= 454.0 - 1e-6, "{total}");
         assert_plan_satisfies_constraints(&clusters[0], &paper_cars(), &smooth);
-        // Strings: the first car of each lane, and the tail cars whose own earliest
-        // arrival keeps them more than 10 % beyond the 1 s headway (15 on lane a, 14
-        // on lane b) lead strings; everyone else is a follower at exactly 1 s.
+        // One string per lane (Sec. III.C), closed up: the tails whose own earliest
+        // arrival binds (15 on lane a, 14 on lane b) delay the string ahead of them
+        // rather than cross behind a hole, so every car crosses exactly one headway
+        // after its predecessor.
         let c = &clusters[0];
         assert_eq!(c.headway_s, 1.0);
-        let mut leaders: Vec<u32> = c
-            .slots
-            .iter()
-            .filter(|s| c.starts_string(s))
-            .map(|s| s.id)
-            .collect();
+        let mut leaders: Vec<u32> = c.string_leaders().map(|s| s.id).collect();
         leaders.sort();
-        assert_eq!(leaders, vec![1, 4, 14, 15]);
-        for s in c.slots.iter().filter(|s| !c.starts_string(s)) {
+        assert_eq!(leaders, vec![1, 4]);
+        for s in c.slots.iter().filter(|s| s.seq > 1) {
             let p = c.predecessor(s.id).unwrap();
             assert!(
                 (s.t_arr_s - p.t_arr_s - 1.0).abs() < 1e-9,
                 "{s:?} after {p:?}"
             );
+        }
+        // The tails still cross when they can (at their release), and the string
+        // ahead waited for them no longer than it had to.
+        for tail in [14, 15] {
+            let s = c.slots.iter().find(|s| s.id == tail).unwrap();
+            assert!(s.t_arr_s <= c.window.end_s, "{s:?}");
         }
     }
 
@@ -921,6 +957,65 @@ mod tests {
             );
             assert_eq!(changes, want.1, "case {case}: {cars:?}");
             assert_sequence_satisfies_constraints(got, &cars, &p);
+        }
+    }
+
+    /// `close_strings` on random sequences: every lane crosses at exactly one headway
+    /// per car up to the green's end, no car earlier than sequencing gave it, each
+    /// lane's last car in the green at its own time, and the cars after the green's
+    /// end (the tail the cut will move) untouched.
+    #[test]
+    fn closed_strings_cross_at_one_headway_and_no_car_earlier() {
+        let mut rng = Rng(0x2545f4914f6cdd1d);
+        for _ in 0..500 {
+            let lanes = 1 + rng.below(3);
+            let h = 1.0 + rng.unit_f64();
+            let end_s = 30.0;
+            let cars: Vec<SeqCar> = (0..1 + rng.below(10))
+                .map(|i| SeqCar {
+                    id: i as u32 + 1,
+                    lane: rng.below(lanes),
+                    d0_m: 100.0 + 50.0 * i as f64,
+                    release_s: 20.0 + 15.0 * rng.unit_f64(),
+                })
+                .collect();
+            let p = PlanParams {
+                lanes,
+                v_lim_mps: 17.88,
+                headway_s: h,
+                d_min_h_m: 7.0,
+                car_length_m: 5.0,
+                d_safe_m: 2.0,
+                realistic: false,
+            };
+            let before = own_lanes(&cars, &p);
+            let mut after = before.clone();
+            close_strings(&mut after, h, end_s);
+            for (b, a) in before.iter().zip(&after) {
+                assert_eq!((a.id, a.lane, a.seq), (b.id, b.lane, b.seq));
+                assert!(a.t_arr_s >= b.t_arr_s - 1e-9, "{a:?} earlier than {b:?}");
+                if b.t_arr_s > end_s {
+                    assert_eq!(a.t_arr_s, b.t_arr_s, "after the green: {b:?}");
+                }
+            }
+            for lane in 0..lanes {
+                let mut kept: Vec<(&Slot, &Slot)> = before
+                    .iter()
+                    .zip(&after)
+                    .filter(|(b, _)| b.lane == lane && b.t_arr_s <= end_s)
+                    .collect();
+                kept.sort_by_key(|(b, _)| b.seq);
+                for w in kept.windows(2) {
+                    let gap = w[1].1.t_arr_s - w[0].1.t_arr_s;
+                    assert!((gap - h).abs() < 1e-9, "lane {lane}: {w:?}");
+                }
+                if let Some((b, a)) = kept.last() {
+                    assert!(
+                        (a.t_arr_s - b.t_arr_s).abs() < 1e-9,
+                        "last car moved: {a:?}"
+                    );
+                }
+            }
         }
     }
 

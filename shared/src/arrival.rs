@@ -208,6 +208,36 @@ mod tests {
     }
 }
 
+/// Below this speed (m/s) a car stands: it can stop wherever it is.
+pub const STANDSTILL_MPS: f64 = 0.1;
+
+/// Whether a car `d0_m` before the stop line at `v_mps` is committed to crossing: it
+/// could not stop before the line braking at `d_max`, with a metre to spare. The RSU
+/// no longer plans such a car and the car keeps its plan. A car that stands is never
+/// committed, however close: it has stopped already. (With the metre alone, a car
+/// that had stopped within a metre of the line, waiting to change lanes, counted as
+/// committed, so nothing ever planned it again and it waited there for good.)
+pub fn committed_to_line(d0_m: f64, v_mps: f64, d_max_mps2: f64) -> bool {
+    d0_m > 0.0 && v_mps > STANDSTILL_MPS && d0_m <= v_mps * v_mps / (2.0 * d_max_mps2) + 1.0
+}
+
+#[cfg(test)]
+mod commit_tests {
+    use super::*;
+
+    #[test]
+    fn committed_means_moving_and_unable_to_stop_before_the_line() {
+        // 15 m/s braking at 3.5: 32.1 m to stop, plus the metre.
+        assert!(committed_to_line(33.0, 15.0, 3.5));
+        assert!(!committed_to_line(34.0, 15.0, 3.5));
+        // Past the line: crossing is over, not ahead.
+        assert!(!committed_to_line(-0.5, 15.0, 3.5));
+        // Standing within the metre: free to be planned again.
+        assert!(!committed_to_line(0.99, 0.0, 3.5));
+        assert!(committed_to_line(0.99, 1.0, 3.5));
+    }
+}
+
 /// Deceleration (m/s^2) with which a car catching up with a string brakes to the
 /// string's speed. The vehicles' consensus controller bounds its approach by the
 /// braking curve of this deceleration, and the RSU plans with the same value.

@@ -54,9 +54,9 @@ fn assert_safe(m: &Value, what: &str) {
 }
 
 /// Cars cross in the planned lanes and order, within 0.5 s of their planned times.
-/// With `desired_headway_s`: inside each string (a string leader and the followers
-/// behind it) every follower crosses at its planned headway within 0.1 s, and that
-/// headway is the desired one within 10 %.
+/// Inside each string (a lane of a cluster) every follower crosses at its planned
+/// headway within 0.1 s, all at one planned headway; with `desired_headway_s`, every
+/// measured headway is that one within 10 %.
 fn assert_crossed_as_planned(m: &Value, what: &str, desired_headway_s: Option<f64>) {
     let vehicles = m["vehicles"].as_array().unwrap();
     let mut strings: BTreeMap<(u64, u64, String), Vec<&Value>> = BTreeMap::new();
@@ -89,13 +89,8 @@ fn assert_crossed_as_planned(m: &Value, what: &str, desired_headway_s: Option<f6
         let mut sorted = seqs.clone();
         sorted.sort();
         assert_eq!(seqs, sorted, "{what}: string {key:?} crossed out of order");
-        let Some(desired) = desired_headway_s else {
-            continue;
-        };
+        let mut planned_headways = Vec::new();
         for w in cars.windows(2) {
-            if w[1]["plan"]["role"] != "follower" {
-                continue;
-            }
             let measured = num(&w[1]["cross_time_s"]) - num(&w[0]["cross_time_s"]);
             let planned = num(&w[1]["plan"]["arrival_s"]) - num(&w[0]["plan"]["arrival_s"]);
             let (a, b) = (&w[0]["id"], &w[1]["id"]);
@@ -103,9 +98,19 @@ fn assert_crossed_as_planned(m: &Value, what: &str, desired_headway_s: Option<f6
                 (measured - planned).abs() <= 0.1,
                 "{what}: cars {a} -> {b}: headway {measured:.3} s, planned {planned:.3} s"
             );
+            if let Some(desired) = desired_headway_s {
+                assert!(
+                    (measured - desired).abs() <= 0.1 * desired,
+                    "{what}: string {key:?}: cars {a} -> {b}: headway {measured:.3} s, desired {desired} s"
+                );
+            }
+            planned_headways.push(planned);
+        }
+        // A string is closed up: one planned headway for all of it.
+        if let Some(first) = planned_headways.first() {
             assert!(
-                (measured - desired).abs() <= 0.1 * desired,
-                "{what}: string {key:?}: cars {a} -> {b}: headway {measured:.3} s, desired {desired} s"
+                planned_headways.iter().all(|h| (h - first).abs() < 1e-6),
+                "{what}: string {key:?} has holes: {planned_headways:?}"
             );
         }
     }
@@ -141,19 +146,29 @@ fn compare_on_the_paper_fleet_reproduces_the_paper() {
     assert_safe(coop, "coop");
     // Paper: the headway inside each string within 10 % of the desired 1 s.
     assert_crossed_as_planned(coop, "paper coop", Some(1.0));
-    // Every string has followers at that headway; the cars that cannot close up to it
-    // (their earliest arrival binds) lead strings of their own.
-    let role_of = |id: u64| {
-        coop["vehicles"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|v| v["id"] == id)
-            .unwrap()["plan"]["role"]
-            .clone()
-    };
-    assert_eq!(role_of(13), "follower");
-    assert_eq!(role_of(15), "string_leader");
+    // One string per lane (Sec. III.C): the first car of a lane leads it, every
+    // other car is a follower, the tails whose own earliest arrival binds included.
+    let mut cluster_leaders = BTreeMap::new();
+    for v in coop["vehicles"].as_array().unwrap() {
+        let plan = &v["plan"];
+        let role = plan["role"].as_str().unwrap();
+        if plan["seq"] == 1 {
+            assert!(
+                role == "cluster_leader" || role == "string_leader",
+                "coop car {}: {plan}",
+                v["id"]
+            );
+        } else {
+            assert_eq!(role, "follower", "coop car {}: {plan}", v["id"]);
+        }
+        if role == "cluster_leader" {
+            *cluster_leaders.entry(plan["cluster"].as_u64()).or_insert(0) += 1;
+        }
+    }
+    assert!(
+        cluster_leaders.values().all(|&n| n == 1),
+        "one cluster leader per cluster: {cluster_leaders:?}"
+    );
 
     // The report prints the tables with signed changes.
     assert!(
@@ -210,4 +225,29 @@ fn generated_three_lane_fleet_with_another_signal_plan_runs_safely() {
             > ego["totals"]["crossed_first_green"].as_u64(),
         "cooperation passes more cars in the first green"
     );
+}
+
+/// More generated fleets (40 cars, 3 lanes), both policies: every trip ends, with no
+/// collision and no red-light violation. Seeds 3 and 4 once found two faults: a car
+/// that had stopped within a metre of the line to wait for a lane change counted as
+/// committed, so nothing planned it again and it waited there for good (seed 3); and a
+/// car that started its lane change, at constant speed, too close to the line crossed
+/// it in the red (seed 4).
+#[test]
+fn generated_fleets_of_other_seeds_run_safely_under_both_policies() {
+    let dir = tempfile::tempdir().unwrap();
+    for seed in ["3", "4", "5"] {
+        let fleet = dir.path().join(format!("gen40-{seed}.toml"));
+        let mut c = plant();
+        c.args([
+            "fleet", "gen", "--cars", "40", "--lanes", "3", "--seed", seed, "--out",
+        ])
+        .arg(&fleet);
+        run_ok(c);
+        for policy in ["ego", "coop"] {
+            let out = dir.path().join(format!("gen40-{seed}-{policy}.mcap"));
+            let m = metrics_of(&fleet, policy, &out);
+            assert_safe(&m, &format!("seed {seed} {policy}"));
+        }
+    }
 }

@@ -6,10 +6,7 @@
 //!   the whole cluster, holds its approach speed past the line until the cluster's
 //!   last planned arrival, then returns to its cruise speed;
 //! - as **string leader** follows the cluster leader by Eq. 22 with the time offset
-//!   of their planned arrivals (side by side when both are first in their lanes); a
-//!   string leader behind others in its lane (a car that cannot close up to the
-//!   string ahead, rsu `Cluster::starts_string`) follows the car ahead at its planned
-//!   headway, like a follower;
+//!   of their planned arrivals (side by side when both are first in their lanes);
 //! - as **follower** follows its predecessor in the lane by Eq. 22 (Fig. 4).
 //!
 //! tau(t) is the age of the reference car's latest BSM plus the actuator delay. The
@@ -72,8 +69,8 @@ pub const PLAN_LIFETIME_S: f64 = 10.0;
 /// A Coop-EAD car reaches the line at the earliest this long after its green starts
 /// when the stop-line guard binds: followers of a late or noisy reference.
 const GUARD_LATE_S: f64 = 0.05;
-/// A stale BSM's car is assumed anywhere within this of where it was last heard,
-/// plus what it could have driven since (m).
+/// A stale BSM's car is assumed anywhere from this far behind where it was last
+/// heard to this far ahead plus what it could have driven since (m).
 const STALE_EXCLUSION_M: f64 = 50.0;
 /// Extra margin (m) over d_safe a lane change demands throughout the manoeuvre.
 const LANE_CHANGE_MARGIN_M: f64 = 1.0;
@@ -138,7 +135,8 @@ impl CoopController {
         }
         let v_lim = map.speed_limit_mps;
         let d_m = map.stop_line_m - s.x_front_m;
-        let committed = d_m <= s.speed_mps * s.speed_mps / (2.0 * self.params.d_max_mps2) + 1.0;
+        let committed =
+            shared::arrival::committed_to_line(d_m, s.speed_mps, self.params.d_max_mps2);
 
         // A plan not heard again for its lifetime is void (the RSU went quiet, or
         // replanned without us): drive as Ego-EAD. Not once the car is committed to
@@ -156,7 +154,9 @@ impl CoopController {
         // Lane change first (Sec. III.C): at constant speed, into a safe gap only.
         if plan.lane != s.lane || s.changing_lane == 1 {
             cmd.mode = Mode::LaneChange as u8;
-            let starts = s.changing_lane == 0 && self.lane_change_is_safe(s, plan.lane, inbox);
+            let starts = s.changing_lane == 0
+                && self.lane_change_leaves_room_to_stop(s, d_m)
+                && self.lane_change_is_safe(s, plan.lane, inbox);
             if starts {
                 cmd.target_lane = plan.lane;
             }
@@ -318,8 +318,10 @@ impl CoopController {
             (p.antenna_to_front_m + l_jr, t_h.max(p.headway_coop_s))
         } else {
             // A string leader keeps the offset of the planned arrivals to the cluster
-            // leader on another lane: no bodies to keep apart, zero when side by side.
-            (0.0, t_h.max(0.0))
+            // leader on another lane: no bodies to keep apart, zero when side by side,
+            // and negative when its string is planned to cross first (the leader's
+            // string waits for a tail that the string leader's does not).
+            (0.0, t_h)
         };
         let t_g = t_h - lengths / v_j.max(1.0) - tau - age;
         let d_g = v_j * (t_g + tau) * p.braking_factor;
@@ -410,6 +412,18 @@ impl CoopController {
         ahead.a_mps2 + K_SPEED * (r.v_mps - s.speed_mps) + K_POS * (r.s_m - travelled)
     }
 
+    /// A lane change runs at constant speed, so none may start that would leave the
+    /// car unable to stop before the line when it ends: it could not brake for a red
+    /// meanwhile. (A car waiting near the line for its gap once changed lanes through
+    /// the stop line into the red.) A car that stands may change in place, and past
+    /// the line there is nothing to stop for.
+    fn lane_change_leaves_room_to_stop(&self, s: &Sensed, d_m: f64) -> bool {
+        let v = s.speed_mps;
+        d_m <= 0.0
+            || v <= shared::arrival::STANDSTILL_MPS
+            || d_m - v * self.lane_change_s > v * v / (2.0 * self.params.d_max_mps2) + 1.0
+    }
+
     /// Safe to start a lane change into `lane` now. For every car heard in that lane
     /// (or changing lanes next to it, which occupies both): at constant speeds its
     /// bumper gap to us stays at least d_safe + margin over the whole manoeuvre, and
@@ -423,22 +437,27 @@ impl CoopController {
             return false;
         }
         // A car in that lane we have not heard from for longer than we would
-        // extrapolate a reference may be anywhere near.
+        // extrapolate a reference may be anywhere near, but only ahead of where it
+        // was last heard: cars do not reverse. So one last heard well ahead of us (a
+        // car that has ended its trip and left the run, say) stays ahead.
+        let me_x = s.x_front_m - p.antenna_to_front_m;
         let stale_nearby = inbox.bsms().iter().any(|b| {
             (b.lane == lane || (b.changing_lane == 1 && b.lane.abs_diff(lane) <= 1))
                 && self.age_s(s, b) > EXTRAPOLATION_LIMIT_S
-                && (b.x_m - (s.x_front_m - p.antenna_to_front_m)).abs()
-                    < STALE_EXCLUSION_M + b.speed_mps * self.age_s(s, b)
+                && b.x_m - me_x < STALE_EXCLUSION_M
+                && me_x - b.x_m < STALE_EXCLUSION_M + b.speed_mps * self.age_s(s, b)
         });
         if stale_nearby {
             return false;
         }
         let need = p.d_safe_m + LANE_CHANGE_MARGIN_M;
         let t_lc = self.lane_change_s;
+        // The cars heard recently enough to extrapolate (the others are above).
         inbox
             .bsms()
             .iter()
             .filter(|b| b.lane == lane || (b.changing_lane == 1 && b.lane.abs_diff(lane) <= 1))
+            .filter(|b| self.age_s(s, b) <= EXTRAPOLATION_LIMIT_S)
             .all(|b| {
                 let age = s.k.saturating_sub(b.k) as f64 * self.step_s;
                 // Extrapolated at its reported speed, it may be off by what braking
@@ -635,6 +654,59 @@ mod tests {
             Mode::from_u8(c.mode).unwrap(),
             ModeReason::from_u8(c.reason).unwrap(),
         )
+    }
+
+    /// A BSM not heard again for long (its car silent, or gone) bars lane changes
+    /// into its lane where the car could be now: behind us it may have caught up, but
+    /// one last heard well ahead of us is still ahead, however long ago that was. (A
+    /// car that ended its trip leaves the run, and its last BSM, past the line, once
+    /// kept every car behind it from ever changing into that lane.)
+    #[test]
+    fn a_stale_bsm_bars_a_lane_change_only_where_its_car_could_be() {
+        let k = 20_000; // 200 s in
+        let (c, s, mut inbox) = scene(k, Role::Follower);
+        let me_x = s.x_front_m - c.params.antenna_to_front_m;
+        let heard = |id: u32, x_m: f64, sent_k: u64| Bsm {
+            k: sent_k,
+            id,
+            msg_cnt: 1,
+            lane: 1,
+            x_m,
+            speed_mps: 15.0,
+            length_m: 5.0,
+            ..Bsm::default()
+        };
+        assert!(c.lane_change_is_safe(&s, 1, &inbox), "an empty lane");
+        // Last heard 150 s ago, 400 m ahead (past the line, its trip over).
+        inbox.put_bsm(heard(7, me_x + 400.0, k - 15_000));
+        assert!(c.lane_change_is_safe(&s, 1, &inbox), "a departed car");
+        // Last heard 10 s ago 100 m behind at 15 m/s: it may be beside us now.
+        inbox.put_bsm(heard(8, me_x - 100.0, k - 1_000));
+        assert!(!c.lane_change_is_safe(&s, 1, &inbox), "a silent car behind");
+    }
+
+    /// A planned lane change starts only where the car could still stop before the
+    /// line once it ends (it runs at constant speed), or where the car stands.
+    #[test]
+    fn no_lane_change_runs_into_the_line() {
+        let k = 1000;
+        let starts = |d_m: f64, v_mps: f64| {
+            let (mut c, mut s, mut inbox) = scene(k, Role::Follower);
+            let mut plan = inbox.plan.unwrap();
+            plan.lane = 1;
+            inbox.put_plan(2, plan);
+            s.x_front_m = 300.0 - d_m;
+            s.speed_mps = v_mps;
+            let cmd = c.step(&s, &inbox);
+            assert_eq!(Mode::from_u8(cmd.mode), Some(Mode::LaneChange), "{cmd:?}");
+            cmd.target_lane == 1
+        };
+        // 100 m out at 12 m/s: 36 m for the change, 21.6 m to stop after it.
+        assert!(starts(100.0, 12.0));
+        assert!(!starts(50.0, 12.0));
+        // Creeping up to the line: wait. Standing at it: change in place.
+        assert!(!starts(6.0, 2.9));
+        assert!(starts(0.9, 0.0));
     }
 
     #[test]
