@@ -154,6 +154,15 @@ pub fn for_each(
 ) -> anyhow::Result<Ending> {
     for_each_unnamed(path, |item| {
         on_item(item).map_err(|e| {
+            // A closed output pipe (`dump | head`) keeps its io::Error, which the
+            // caller looks for to end quietly.
+            let closed_pipe = e.chain().any(|c| {
+                c.downcast_ref::<std::io::Error>()
+                    .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+            });
+            if closed_pipe {
+                return e;
+            }
             let text = printable(&format!("{e:#}"));
             if text.contains(&path.display().to_string()) {
                 anyhow::anyhow!(text)

@@ -379,3 +379,55 @@ fn export_and_plot_refuse_a_file_that_is_not_mcap_and_name_it_once() {
     }
     assert!(!csv.exists(), "nothing is written");
 }
+
+/// `dump | head`: the reader closes the pipe early; dump stops quietly, exit 0 and
+/// nothing on stderr (it once printed "Broken pipe" as an error).
+#[test]
+fn dump_into_a_pipe_closed_early_ends_quietly() {
+    use std::io::Read;
+    let (coop, _) = recordings();
+    let mut c = plant();
+    c.args(["inspect", "dump"])
+        .arg(coop)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    let mut child = c.spawn().unwrap();
+    let mut first = [0u8; 4096];
+    child.stdout.take().unwrap().read_exact(&mut first).unwrap();
+    // The read end is closed here, with megabytes still to come.
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{:?}", o.status);
+    assert!(
+        o.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(first.starts_with(b"{\"t_s\":"));
+}
+
+/// `inspect plot` draws the time-distance diagram of any recording: a PNG and an
+/// SVG, one panel per lane, named where it says.
+#[test]
+fn plot_draws_the_diagram_of_a_recording() {
+    let (coop, _) = recordings();
+    let dir = tempfile::tempdir().unwrap();
+    let stem = dir.path().join("diagram");
+    let mut c = plant();
+    c.args(["inspect", "plot"])
+        .arg(coop)
+        .arg("--out")
+        .arg(&stem);
+    let o = run_with_timeout(c, LIMIT);
+    let printed = ok_stdout(&o, "plot");
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    assert!(printed.contains(&png.display().to_string()), "{printed}");
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+    assert!(bytes.len() > 50_000, "PNG of {} bytes", bytes.len());
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(
+        text.contains("lane a") && text.contains("lane b"),
+        "{text:.300}"
+    );
+}
