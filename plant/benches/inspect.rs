@@ -198,6 +198,11 @@ fn measure(plant: &Path, args: &[&str]) -> (f64, f64, i32) {
     (wall, peak_kb as f64 / 1024.0, status.code().unwrap_or(-1))
 }
 
+/// Peak resident memory (MB) no inspect command may exceed on the bench file: each
+/// holds one decompressed chunk (4 MiB) and its own small state, so the bound does
+/// not grow with the file (measured: 7-12 MB on 1 GB).
+const PEAK_RSS_BOUND_MB: f64 = 64.0;
+
 fn main() {
     // `cargo bench` passes `--bench`; nothing else is taken from the command line.
     let gb: f64 = std::env::var("V2X_BENCH_GB")
@@ -231,6 +236,11 @@ fn main() {
     ] {
         let (wall, rss, code) = measure(&plant, &args);
         assert_eq!(code, 0, "{name} failed");
+        // Bounded memory: a chunk at a time (4 MiB of data), whatever the file's size.
+        assert!(
+            rss < PEAK_RSS_BOUND_MB,
+            "{name}: peak RSS {rss:.1} MB on a {mb:.0} MB file"
+        );
         println!(
             "{name:<34} {wall:>9.3} {:>10.0} {rss:>13.1}",
             if name == "inspect summary" {
@@ -240,6 +250,17 @@ fn main() {
             }
         );
     }
+    // summary answers from the summary section, without reading the chunks.
+    let out = Command::new(&plant)
+        .args(["inspect", "summary", "--json", f])
+        .output()
+        .expect("run summary");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("\"answered_from\": \"summary section\"")
+            || text.contains("\"answered_from\":\"summary section\""),
+        "summary did not answer from the summary section: {text:.400}"
+    );
     println!("\nrecording: {mb:.0} MB, {sim_s:.0} s sim, {CARS} cars; removed afterwards");
     let _ = std::fs::remove_file(&file);
 }
