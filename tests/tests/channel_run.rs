@@ -519,3 +519,119 @@ fn coop_under_the_urban_fault_plan_finishes_every_trip() {
     assert!(t["min_gap_m"].as_f64().unwrap() >= 2.0, "{t}");
     assert!(j["sim_duration_s"].as_f64().unwrap() < 120.0, "{j}");
 }
+
+/// The example of scheduled faults (`fleets/faults/outages.toml`) on the paper fleet
+/// under Coop-EAD: each fault drops exactly what it names while it lasts, what it
+/// does not name still arrives, and the run stays safe.
+#[test]
+fn the_scheduled_outages_example_drops_what_it_names_and_stays_safe() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("outages.mcap");
+    let faults = repo_root().join("fleets/faults/outages.toml");
+    let faults = faults.to_str().unwrap();
+    run_ok(&["run", "--policy", "coop", "--faults", faults], &out);
+    let m = metrics_json(&out);
+    let t = &m["totals"];
+    assert_eq!(t["collisions"], 0, "{t}");
+    assert_eq!(t["red_light_violations"], 0, "{t}");
+    assert!(t["min_gap_m"].as_f64().unwrap() >= 2.0, "{t}");
+    assert_eq!(t["finished"], 16, "{t}");
+
+    const RSU: u64 = u32::MAX as u64;
+    const PLAN: u64 = 3;
+    let all = decisions(&out);
+    fn u(d: &Value, k: &str) -> u64 {
+        d[k].as_u64().unwrap()
+    }
+    fn sent_s(d: &Value) -> f64 {
+        u(d, "sent_k") as f64 * 0.01
+    }
+    let delivered = |d: &Value| u(d, "delivered") == 1;
+    // (what, matches, whether a match may be delivered): both kinds must occur.
+    type Rule<'a> = (&'a str, Box<dyn Fn(&Value) -> bool>, bool);
+
+    let rules: Vec<Rule> = vec![
+        (
+            "RSU down 20-25 s",
+            Box::new(move |d| {
+                (u(d, "sender") == RSU || u(d, "receiver") == RSU)
+                    && (20.0..25.0).contains(&sent_s(d))
+            }),
+            false,
+        ),
+        (
+            "RSU up before 10 s (but to car 9's plans)",
+            Box::new(move |d| {
+                u(d, "sender") == RSU
+                    && sent_s(d) < 10.0
+                    && !(u(d, "receiver") == 9 && u(d, "class") == PLAN)
+            }),
+            true,
+        ),
+        (
+            "car 5 silent 10-40 s",
+            Box::new(move |d| {
+                (u(d, "sender") == 5 || u(d, "receiver") == 5) && (10.0..40.0).contains(&sent_s(d))
+            }),
+            false,
+        ),
+        (
+            "link 3 <-> 4 down",
+            Box::new(move |d| {
+                let (s, r) = (u(d, "sender"), u(d, "receiver"));
+                (s, r) == (3, 4) || (s, r) == (4, 3)
+            }),
+            false,
+        ),
+        (
+            "3 -> 2 up (but 50-55 s)",
+            Box::new(move |d| {
+                (u(d, "sender"), u(d, "receiver")) == (3, 2) && !(50.0..55.0).contains(&sent_s(d))
+            }),
+            true,
+        ),
+        (
+            "no plan reaches car 9",
+            Box::new(move |d| {
+                u(d, "sender") == RSU && u(d, "receiver") == 9 && u(d, "class") == PLAN
+            }),
+            false,
+        ),
+        (
+            "car 9's BSMs reach the RSU (but 20-25 s)",
+            Box::new(move |d| {
+                u(d, "sender") == 9 && u(d, "receiver") == RSU && !(20.0..25.0).contains(&sent_s(d))
+            }),
+            true,
+        ),
+        (
+            "all V2V down 50-55 s",
+            Box::new(move |d| {
+                u(d, "sender") != RSU
+                    && u(d, "receiver") != RSU
+                    && (50.0..55.0).contains(&sent_s(d))
+            }),
+            false,
+        ),
+        (
+            "V2V up 45-50 s",
+            Box::new(move |d| {
+                u(d, "sender") != RSU
+                    && u(d, "receiver") != RSU
+                    && (45.0..50.0).contains(&sent_s(d))
+                    && ![3, 4, 5].contains(&u(d, "sender"))
+            }),
+            true,
+        ),
+    ];
+    for (what, matches, may_deliver) in &rules {
+        let hit: Vec<&Value> = all.iter().filter(|d| matches(d)).collect();
+        assert!(!hit.is_empty(), "{what}: no decision at all");
+        if *may_deliver {
+            assert!(hit.iter().all(|d| delivered(d)), "{what}: a drop");
+        } else {
+            let leak = hit.iter().find(|d| delivered(d));
+            assert!(leak.is_none(), "{what}: delivered {leak:?}");
+        }
+    }
+}
