@@ -685,6 +685,40 @@ mod tests {
         assert!(!c.lane_change_is_safe(&s, 1, &inbox), "a silent car behind");
     }
 
+    /// A planned lane change waits while a car heard in the target lane is beside us
+    /// (or the blind-spot sensor sees one), and starts once the gap is clear.
+    #[test]
+    fn a_lane_change_waits_for_a_safe_gap() {
+        let k = 1000;
+        let target_lane = |beside_m: Option<f64>, blind_spot: u8| {
+            let (mut c, mut s, mut inbox) = scene(k, Role::Follower);
+            let mut plan = inbox.plan.unwrap();
+            plan.lane = 1;
+            inbox.put_plan(2, plan);
+            s.blind_spot = blind_spot;
+            if let Some(dx) = beside_m {
+                inbox.put_bsm(Bsm {
+                    k: k - 1,
+                    id: 7,
+                    msg_cnt: 1,
+                    lane: 1,
+                    x_m: s.x_front_m - c.params.antenna_to_front_m + dx,
+                    speed_mps: s.speed_mps,
+                    length_m: 5.0,
+                    ..Bsm::default()
+                });
+            }
+            let cmd = c.step(&s, &inbox);
+            assert_eq!(Mode::from_u8(cmd.mode), Some(Mode::LaneChange), "{cmd:?}");
+            cmd.target_lane
+        };
+        assert_eq!(target_lane(None, 0), 1, "a free lane");
+        assert_eq!(target_lane(Some(2.0), 0), 0, "a car alongside");
+        assert_eq!(target_lane(Some(-6.0), 0), 0, "a car just behind");
+        assert_eq!(target_lane(Some(60.0), 0), 1, "a car well ahead");
+        assert_eq!(target_lane(None, 2), 0, "the blind-spot sensor");
+    }
+
     /// A planned lane change starts only where the car could still stop before the
     /// line once it ends (it runs at constant speed), or where the car stands.
     #[test]
