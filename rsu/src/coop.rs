@@ -28,6 +28,15 @@ use crate::planner::{CarObs, Cluster, PlanParams, plan_clusters};
 /// Period of re-broadcasting an unchanged plan.
 pub const REBROADCAST_S: f64 = 1.0;
 
+/// A BSM older than this (s) says too little of where its car is now to judge that
+/// the car has slipped from its slot: the RSU keeps the car's slot until it hears it
+/// again. (Ten BSM periods; the vehicles extrapolate a reference for 1 s, too.)
+pub const STALE_BSM_S: f64 = 1.0;
+
+/// How long (s) the RSU gathers BSMs after hearing a car it has not planned before
+/// it plans: one BSM period, in which every car in range sends one.
+pub const NEWCOMER_GATHER_S: f64 = 0.1;
+
 /// A car that could not stop before the line even braking at d_max (with a metre to
 /// spare) crosses now, whatever a new plan said.
 fn committed(c: &CarObs) -> bool {
@@ -52,6 +61,11 @@ pub struct CoopPlanner {
     /// This tick's observations (kept to reuse the allocation).
     obs: Vec<CarObs>,
     last_sent_s: f64,
+    /// When the RSU first heard a car the current plan did not consider, if it has
+    /// not planned since.
+    newcomer_heard_s: Option<f64>,
+    /// Cars (sorted ids) whose latest BSM is older than [`STALE_BSM_S`] this tick.
+    stale: Vec<u32>,
 }
 
 impl CoopPlanner {
@@ -85,6 +99,8 @@ impl CoopPlanner {
             horizon: None,
             obs: Vec::with_capacity(fleet.cars.len()),
             last_sent_s: f64::NEG_INFINITY,
+            newcomer_heard_s: None,
+            stale: Vec::with_capacity(fleet.cars.len()),
         }
     }
 
@@ -135,16 +151,46 @@ impl CoopPlanner {
                 .filter(|c| !committed(c)),
         );
         let approaching = || obs.iter().filter(|c| c.d0_m > 0.0);
-        let newcomer = approaching().any(|c| self.considered.binary_search(&c.id).is_err());
+        // A newcomer is planned for one BSM period after it is first heard, so that
+        // the cars that entered range with it, whose BSMs the channel's jitter
+        // spreads over the next ticks, are in the same plan. (Planned at once, the
+        // first plan of a run with 20-40 ms of latency held 7 of 16 cars; car 4
+        // began the lane change it gave and the plan of all 16, 10 ms later, cost
+        // three cars the first green.)
+        if self.newcomer_heard_s.is_none()
+            && approaching().any(|c| self.considered.binary_search(&c.id).is_err())
+        {
+            self.newcomer_heard_s = Some(t_s);
+        }
+        let newcomer = self
+            .newcomer_heard_s
+            .is_some_and(|t0| t_s - t0 >= NEWCOMER_GATHER_S - 1e-9);
+        // A slip is judged from what the car reports, not from an old BSM moved on
+        // at its old speed: an RSU that has been deaf for a few seconds would
+        // otherwise see every car as slipped and replan (into the next green) cars
+        // that were keeping their slots. (It did, under `outages.toml`'s RSU outage:
+        // a car at 17 m/s was moved to the next green and braked at d_max.)
+        self.stale.clear();
+        self.stale.extend(
+            heard
+                .iter()
+                .filter(|b| t_s - b.k as f64 * self.step_s > STALE_BSM_S)
+                .map(|b| b.id),
+        );
+        self.stale.sort_unstable();
         let slipped = approaching().any(|c| {
-            self.green_end_of(c.id).is_some_and(|g_e| {
-                crate::planner::earliest_arrival_s(t_s, c, &self.params) > g_e + GreenWindow::EPS_S
-            })
+            self.stale.binary_search(&c.id).is_err()
+                && self.green_end_of(c.id).is_some_and(|g_e| {
+                    crate::planner::earliest_arrival_s(t_s, c, &self.params)
+                        > g_e + GreenWindow::EPS_S
+                })
         });
         // A car left out for want of a known window is planned once a new window
         // comes within the horizon.
         let horizon = windows.last().map(|w| w.index);
-        let unplanned = approaching().any(|c| self.green_end_of(c.id).is_none());
+        let unplanned = approaching().any(|c| {
+            self.green_end_of(c.id).is_none() && self.considered.binary_search(&c.id).is_ok()
+        });
         let further = unplanned && horizon > self.horizon;
         if newcomer || slipped || further {
             self.clusters = plan_clusters(t_s, &obs, windows, &self.params);
@@ -159,6 +205,7 @@ impl CoopPlanner {
             self.considered.sort_unstable();
             self.horizon = horizon;
             self.plan_id += 1;
+            self.newcomer_heard_s = None;
         } else if t_s - self.last_sent_s < REBROADCAST_S - 1e-9 || self.clusters.is_empty() {
             self.obs = obs;
             return;
@@ -241,7 +288,10 @@ mod tests {
         let windows = fleet.signal.green_windows_from(0.0, 3);
         let bsms = paper_bsms(&fleet);
         let mut out = Vec::new();
+        // Heard at 0.01 s: gathered for one BSM period, planned at 0.11 s.
         p.step(1, 0.01, &bsms, &windows, &mut out);
+        assert!(out.is_empty());
+        p.step(11, 0.11, &bsms, &windows, &mut out);
         assert_eq!(out.len(), 16);
         assert!(out.iter().all(|e| e.plan_id == 1));
         let leader = out
@@ -253,9 +303,9 @@ mod tests {
         assert_eq!(four.role, Role::StringLeader as u8);
         assert_eq!(four.predecessor_id, 1);
         out.clear();
-        p.step(2, 0.02, &bsms, &windows, &mut out);
+        p.step(12, 0.12, &bsms, &windows, &mut out);
         assert!(out.is_empty());
-        p.step(101, 1.01, &bsms, &windows, &mut out);
+        p.step(111, 1.11, &bsms, &windows, &mut out);
         assert_eq!(out.len(), 16);
         assert!(
             out.iter().all(|e| e.plan_id == 1),
@@ -270,10 +320,19 @@ mod tests {
         let windows = fleet.signal.green_windows_from(0.0, 3);
         let bsms = paper_bsms(&fleet);
         let mut out = Vec::new();
-        p.step(1, 0.01, &bsms[..15], &windows, &mut out);
+        // Cars heard over the gathering period all go into the first plan.
+        p.step(1, 0.01, &bsms[..7], &windows, &mut out);
+        p.step(5, 0.05, &bsms[..15], &windows, &mut out);
+        assert!(out.is_empty());
+        p.step(11, 0.11, &bsms[..15], &windows, &mut out);
         assert_eq!(out.len(), 15);
+        assert!(out.iter().all(|e| e.plan_id == 1));
+        // A car heard later is planned one BSM period after it is heard.
         out.clear();
-        p.step(2, 0.02, &bsms, &windows, &mut out);
+        p.step(20, 0.20, &bsms, &windows, &mut out);
+        p.step(29, 0.29, &bsms, &windows, &mut out);
+        assert!(out.is_empty());
+        p.step(30, 0.30, &bsms, &windows, &mut out);
         assert_eq!(out.len(), 16);
         assert!(out.iter().all(|e| e.plan_id == 2));
     }
