@@ -199,6 +199,17 @@ fn metadata(file: &Path, key: &str) -> String {
     }
 }
 
+/// A recorded paper-fleet run is safe: no collision, no red-light violation, the gap
+/// never below d_safe (2 m), every trip ended.
+fn assert_a_safe_paper_run(file: &Path) {
+    let m = metrics_json(file);
+    let t = &m["totals"];
+    assert_eq!(t["collisions"], 0, "{t}");
+    assert_eq!(t["red_light_violations"], 0, "{t}");
+    assert!(t["min_gap_m"].as_f64().unwrap() >= 2.0, "{t}");
+    assert_eq!(t["finished"], 16, "{t}");
+}
+
 fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, text).unwrap();
@@ -463,12 +474,7 @@ fn coop_survives_the_rsu_going_down_for_17_s() {
         ],
         &out,
     );
-    let m = metrics_json(&out);
-    let t = &m["totals"];
-    assert_eq!(t["collisions"], 0, "{t}");
-    assert_eq!(t["red_light_violations"], 0, "{t}");
-    assert!(t["min_gap_m"].as_f64().unwrap() >= 2.0, "{t}");
-    assert_eq!(t["finished"], 16, "{t}");
+    assert_a_safe_paper_run(&out);
     let changes = mode_changes(&out);
     // Every change of mode (or of its reason) in the recorded commands is an event.
     // The count includes each car's first command and the changes asserted below.
@@ -530,12 +536,7 @@ fn the_scheduled_outages_example_drops_what_it_names_and_stays_safe() {
     let faults = repo_root().join("fleets/faults/outages.toml");
     let faults = faults.to_str().unwrap();
     run_ok(&["run", "--policy", "coop", "--faults", faults], &out);
-    let m = metrics_json(&out);
-    let t = &m["totals"];
-    assert_eq!(t["collisions"], 0, "{t}");
-    assert_eq!(t["red_light_violations"], 0, "{t}");
-    assert!(t["min_gap_m"].as_f64().unwrap() >= 2.0, "{t}");
-    assert_eq!(t["finished"], 16, "{t}");
+    assert_a_safe_paper_run(&out);
 
     const RSU: u64 = u32::MAX as u64;
     const PLAN: u64 = 3;
@@ -545,6 +546,9 @@ fn the_scheduled_outages_example_drops_what_it_names_and_stays_safe() {
     }
     fn sent_s(d: &Value) -> f64 {
         u(d, "sent_k") as f64 * 0.01
+    }
+    fn v2v(d: &Value) -> bool {
+        u(d, "sender") != RSU && u(d, "receiver") != RSU
     }
     let delivered = |d: &Value| u(d, "delivered") == 1;
     // (what, matches, whether a match may be delivered): both kinds must occur.
@@ -606,20 +610,13 @@ fn the_scheduled_outages_example_drops_what_it_names_and_stays_safe() {
         ),
         (
             "all V2V down 50-55 s",
-            Box::new(move |d| {
-                u(d, "sender") != RSU
-                    && u(d, "receiver") != RSU
-                    && (50.0..55.0).contains(&sent_s(d))
-            }),
+            Box::new(move |d| v2v(d) && (50.0..55.0).contains(&sent_s(d))),
             false,
         ),
         (
             "V2V up 45-50 s",
             Box::new(move |d| {
-                u(d, "sender") != RSU
-                    && u(d, "receiver") != RSU
-                    && (45.0..50.0).contains(&sent_s(d))
-                    && ![3, 4, 5].contains(&u(d, "sender"))
+                v2v(d) && (45.0..50.0).contains(&sent_s(d)) && ![3, 4, 5].contains(&u(d, "sender"))
             }),
             true,
         ),
