@@ -4,8 +4,8 @@
 //!
 //! One varied key gives line plots: the mean over seeds as a line with markers, every
 //! seed's value as a small dot, one line per policy. Two or more give heat maps over
-//! the first two keys, the cells the mean over seeds and over any further keys, one
-//! figure per policy. d_safe = 2 m is drawn on the min-gap panels.
+//! the first two keys, the cells the mean over seeds and over any further keys (the
+//! smallest, for the gap), one figure per policy. d_safe = 2 m is drawn on the min-gap panels.
 //!
 //! Text uses DejaVu Sans embedded in the binary, registered with plotters the same
 //! way as in [`crate::plot`].
@@ -63,12 +63,12 @@ type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 ///   small dots; one line per policy if several.
 /// - with two or more varied keys: `sweep.png` as heat maps, one panel per metric,
 ///   x = first key, y = second key, cell = mean over seeds (and over any further
-///   keys), value printed in the cell; 0 collisions green, > 0 red; if several
+///   keys; for the min gap the smallest of them), value printed in the cell; 0 collisions green, > 0 red; if several
 ///   policies, one `sweep-<policy>.png` per policy (characters other than ASCII
 ///   letters, digits, `-` and `_` in the name become `_`).
 ///
 /// d_safe = 2 m is a dashed reference line on the min-gap panel (line plots), and
-/// cells whose mean gap is below it are red with a dark frame (heat maps). Runs that
+/// cells whose smallest gap is below it are red with a dark frame (heat maps). Runs that
 /// never had a car ahead (no min gap) are left out of the gap means.
 ///
 /// `dir` is created if missing. An outcome is matched to the axes by its
@@ -346,19 +346,24 @@ impl Table {
         runs.into_iter().map(|r| r.1).collect()
     }
 
-    /// The heat map of `m` for `policy`: `[ix][iy]` the mean over its runs.
+    /// The heat map of `m` for `policy`: `[ix][iy]` over the cell's runs, the mean,
+    /// or for the gap the smallest (a safety margin is its worst case: a mean of
+    /// five seeds would hide the one that came close).
     fn heat(&self, policy: usize, m: Metric) -> Vec<Vec<Option<f64>>> {
         let (nx, ny) = (self.values[0].len(), self.values[1].len());
         (0..nx)
             .map(|ix| {
                 (0..ny)
                     .map(|iy| {
-                        mean(
-                            self.rows
-                                .iter()
-                                .filter(|r| r.policy == policy && r.at[0] == ix && r.at[1] == iy)
-                                .filter_map(|r| r.values[m.index()]),
-                        )
+                        let values = self
+                            .rows
+                            .iter()
+                            .filter(|r| r.policy == policy && r.at[0] == ix && r.at[1] == iy)
+                            .filter_map(|r| r.values[m.index()]);
+                        match m {
+                            Metric::MinGap => values.reduce(f64::min),
+                            _ => mean(values),
+                        }
                     })
                     .collect()
             })
@@ -820,8 +825,8 @@ fn heat_figure(root: &Area, table: &Table, policy: usize, scales: &[Scale; 4]) -
             table.policies[policy]
         ),
         &format!(
-            "cell = mean over {over}; green: no collision; \
-             dark red frame: mean min gap below d_safe = {} m",
+            "cell = mean over {over} (min gap: the smallest); green: no collision; \
+             dark red frame: a gap below d_safe = {} m",
             tick(D_SAFE_M)
         ),
     )?;
@@ -1285,6 +1290,14 @@ mod tests {
                 .map(|o| o.metrics.totals.energy_kj),
         );
         assert_eq!(heat[1][0], want);
+        // The gap cell is the worst run's, not the mean.
+        let gaps = t.heat(1, Metric::MinGap);
+        let worst = runs
+            .iter()
+            .filter(|o| o.job.policy == "coop" && o.job.settings[0].1 == 0.1)
+            .filter_map(|o| o.metrics.totals.min_gap_m)
+            .reduce(f64::min);
+        assert_eq!(gaps[1][0], worst);
     }
 
     #[test]
