@@ -659,7 +659,12 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         }
         world.step(k, &cmds, &mut events);
         for (l, g) in left.iter_mut().zip(leaving.iter_mut()) {
-            *l |= std::mem::take(g);
+            if std::mem::take(g) {
+                *l = true;
+                // From the tick the car leaves: its process may exit, and be reaped
+                // by the wait above (`newly_dead`), within this very tick.
+                excused_until_k = k + 2 * bsm_period + 2;
+            }
         }
         for e in &events {
             recorder.record(k, Record::Event(e.clone()));
