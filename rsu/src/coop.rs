@@ -64,8 +64,6 @@ pub struct CoopPlanner {
     /// When the RSU first heard a car the current plan did not consider, if it has
     /// not planned since.
     newcomer_heard_s: Option<f64>,
-    /// Cars (sorted ids) whose latest BSM is older than [`STALE_BSM_S`] this tick.
-    stale: Vec<u32>,
 }
 
 impl CoopPlanner {
@@ -100,7 +98,6 @@ impl CoopPlanner {
             obs: Vec::with_capacity(fleet.cars.len()),
             last_sent_s: f64::NEG_INFINITY,
             newcomer_heard_s: None,
-            stale: Vec::with_capacity(fleet.cars.len()),
         }
     }
 
@@ -170,21 +167,17 @@ impl CoopPlanner {
         // otherwise see every car as slipped and replan (into the next green) cars
         // that were keeping their slots. (It did, under `outages.toml`'s RSU outage:
         // a car at 17 m/s was moved to the next green and braked at d_max.)
-        self.stale.clear();
-        self.stale.extend(
-            heard
-                .iter()
-                .filter(|b| t_s - b.k as f64 * self.step_s > STALE_BSM_S)
-                .map(|b| b.id),
-        );
-        self.stale.sort_unstable();
-        let slipped = approaching().any(|c| {
-            self.stale.binary_search(&c.id).is_err()
-                && self.green_end_of(c.id).is_some_and(|g_e| {
-                    crate::planner::earliest_arrival_s(t_s, c, &self.params)
+        let slipped = heard
+            .iter()
+            .filter(|b| t_s - b.k as f64 * self.step_s <= STALE_BSM_S)
+            .filter_map(|b| self.observe(b, t_s))
+            .filter(|c| c.d0_m > 0.0 && !committed(c))
+            .any(|c| {
+                self.green_end_of(c.id).is_some_and(|g_e| {
+                    crate::planner::earliest_arrival_s(t_s, &c, &self.params)
                         > g_e + GreenWindow::EPS_S
                 })
-        });
+            });
         // A car left out for want of a known window is planned once a new window
         // comes within the horizon.
         let horizon = windows.last().map(|w| w.index);

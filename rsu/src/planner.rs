@@ -398,7 +398,8 @@ pub fn earliest_arrival_s(now_s: f64, car: &CarObs, params: &PlanParams) -> f64 
 /// Time (s) a car that catches up with its string needs beyond the kinematic bound
 /// of [`earliest_time_to_arrival_at_speed`] to settle at its spacing: the consensus
 /// law closes the last metres smoothly, not at full braking: the paper fleet's
-/// tails, the cars furthest behind their strings, cross 0.6-0.7 s after the bound.
+/// tails, the cars furthest behind their strings, crossed 0.57-0.65 s after the
+/// bound when this was 0.5 s.
 pub const JOIN_SETTLE_S: f64 = 1.0;
 
 /// The cluster crosses at its leader's approach speed; a car that must join the
@@ -406,8 +407,8 @@ pub const JOIN_SETTLE_S: f64 = 1.0;
 /// that speed. Sequence again with those releases, and close every string up
 /// ([`close_strings`]), until the leader and the arrivals stay the same: closing a
 /// string up delays its leader, which slows the string and delays the releases
-/// behind it a little more, so the rounds converge from below (two or three on the
-/// paper fleet; at most [`STRING_SPEED_ROUNDS`]).
+/// behind it a little more, so the rounds converge from below (at most
+/// [`STRING_SPEED_ROUNDS`]).
 fn resequence_at_string_speed(
     now_s: f64,
     window_end_s: f64,
@@ -710,8 +711,7 @@ mod tests {
                 "{s:?} after {p:?}"
             );
         }
-        // The tails still cross when they can (at their release), and the string
-        // ahead waited for them no longer than it had to.
+        // The tails still make the first green.
         for tail in [14, 15] {
             let s = c.slots.iter().find(|s| s.id == tail).unwrap();
             assert!(s.t_arr_s <= c.window.end_s, "{s:?}");

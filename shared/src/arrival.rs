@@ -218,7 +218,13 @@ pub const STANDSTILL_MPS: f64 = 0.1;
 /// that had stopped within a metre of the line, waiting to change lanes, counted as
 /// committed, so nothing ever planned it again and it waited there for good.)
 pub fn committed_to_line(d0_m: f64, v_mps: f64, d_max_mps2: f64) -> bool {
-    d0_m > 0.0 && v_mps > STANDSTILL_MPS && d0_m <= v_mps * v_mps / (2.0 * d_max_mps2) + 1.0
+    d0_m > 0.0 && v_mps > STANDSTILL_MPS && d0_m <= stopping_distance_m(v_mps, d_max_mps2)
+}
+
+/// Distance (m) a car at `v_mps` needs to stop braking at `d_max`, with a metre to
+/// spare.
+pub fn stopping_distance_m(v_mps: f64, d_max_mps2: f64) -> f64 {
+    v_mps * v_mps / (2.0 * d_max_mps2) + 1.0
 }
 
 #[cfg(test)]

@@ -421,7 +421,8 @@ impl CoopController {
         let v = s.speed_mps;
         d_m <= 0.0
             || v <= shared::arrival::STANDSTILL_MPS
-            || d_m - v * self.lane_change_s > v * v / (2.0 * self.params.d_max_mps2) + 1.0
+            || d_m - v * self.lane_change_s
+                > shared::arrival::stopping_distance_m(v, self.params.d_max_mps2)
     }
 
     /// Safe to start a lane change into `lane` now. For every car heard in that lane
