@@ -77,8 +77,9 @@ fn no_run_leaves_files_behind_and_a_killed_plant_is_cleaned_up_by_the_next_run()
 
     // Aborted: car 3 killed, the run stops with exit 1 and removes its files.
     let mut c = plant();
+    let abort = dir.path().join("abort.mcap");
     c.args(["run", "--quiet", "--out"])
-        .arg(dir.path().join("abort.mcap"))
+        .arg(&abort)
         .stdout(Stdio::null())
         .stderr(Stdio::null());
     let mut child = c.spawn().unwrap();
@@ -90,7 +91,7 @@ fn no_run_leaves_files_behind_and_a_killed_plant_is_cleaned_up_by_the_next_run()
         assert!(start.elapsed() < Duration::from_secs(30), "no vehicle 3");
         std::thread::sleep(Duration::from_millis(10));
     };
-    std::thread::sleep(Duration::from_millis(300));
+    wait_for_recording(&abort, 100_000);
     unsafe { libc::kill(car as i32, libc::SIGKILL) };
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(1));
@@ -99,21 +100,15 @@ fn no_run_leaves_files_behind_and_a_killed_plant_is_cleaned_up_by_the_next_run()
     // The plant killed: its children follow within 2 s; its files stay until the
     // next run.
     let mut c = plant();
+    let killed_out = dir.path().join("killed.mcap");
     c.args(["run", "--quiet", "--out"])
-        .arg(dir.path().join("killed.mcap"))
+        .arg(&killed_out)
         .stdout(Stdio::null())
         .stderr(Stdio::null());
     let mut child = c.spawn().unwrap();
     let pid = child.id();
-    let start = Instant::now();
-    while children_of_run(pid).len() < 17 {
-        assert!(
-            start.elapsed() < Duration::from_secs(30),
-            "run did not start"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    std::thread::sleep(Duration::from_millis(300));
+    wait_for_recording(&killed_out, 100_000);
+    assert_eq!(children_of_run(pid).len(), 17, "the whole fleet runs");
     unsafe { libc::kill(pid as i32, libc::SIGKILL) };
     child.wait().unwrap();
     let killed = Instant::now();

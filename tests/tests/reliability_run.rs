@@ -25,8 +25,11 @@ fn spawn_plant(args: &[&str], out: &Path) -> Child {
     c.spawn().unwrap()
 }
 
-/// Kill car 5 once the run is well into its approach (sim time past 10 s).
-fn kill_car_mid_run(child: &Child, car: u32) {
+/// Recorded bytes by which the paper fleet is about 10 s into its approach.
+const MID_APPROACH_BYTES: u64 = 1_200_000;
+
+/// Kill a car once the run is well into its approach (sim time near 10 s).
+fn kill_car_mid_run(child: &Child, car: u32, out: &Path) {
     let start = Instant::now();
     let pid = loop {
         if let Some(p) = vehicle_pid(child.id(), car) {
@@ -38,7 +41,7 @@ fn kill_car_mid_run(child: &Child, car: u32) {
         );
         std::thread::sleep(Duration::from_millis(10));
     };
-    std::thread::sleep(Duration::from_millis(600));
+    wait_for_recording(out, MID_APPROACH_BYTES);
     unsafe { libc::kill(pid as i32, libc::SIGKILL) };
 }
 
@@ -75,7 +78,7 @@ fn a_killed_car_stops_the_run_cleanly_or_is_braked_to_a_stop() {
     let out = dir.path().join("abort.mcap");
     let child = spawn_plant(&["run"], &out);
     let plant_pid = child.id();
-    kill_car_mid_run(&child, 5);
+    kill_car_mid_run(&child, 5, &out);
     let o = wait_out(child);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
@@ -104,7 +107,7 @@ fn a_killed_car_stops_the_run_cleanly_or_is_braked_to_a_stop() {
         &out,
     );
     let plant_pid = child.id();
-    kill_car_mid_run(&child, 5);
+    kill_car_mid_run(&child, 5, &out);
     let o = wait_out(child);
     assert_eq!(
         o.status.code(),
@@ -181,7 +184,7 @@ fn a_killed_rsu_is_recorded_and_the_cars_fall_back_safely() {
         assert!(start.elapsed() < Duration::from_secs(30), "no rsu");
         std::thread::sleep(Duration::from_millis(10));
     };
-    std::thread::sleep(Duration::from_millis(400));
+    wait_for_recording(&out, MID_APPROACH_BYTES);
     unsafe { libc::kill(pid as i32, libc::SIGKILL) };
     let o = wait_out(child);
     assert_eq!(
@@ -250,8 +253,11 @@ fn two_runs_at_once_are_isolated_and_equal_to_the_same_runs_one_after_the_other(
     ];
     let a = spawn_plant(&args("1"), &outs[0]);
     let b = spawn_plant(&args("2"), &outs[1]);
-    // While both run: each has its own files, none readable or writable by others.
-    std::thread::sleep(Duration::from_millis(1500));
+    // While both run (each past start-up, when the plant restricts its files and opens
+    // its recording): each has its own files, none readable or writable by others.
+    for out in &outs {
+        wait_for_recording(out, 1);
+    }
     let (ma, mb) = (shm_modes(a.id()), shm_modes(b.id()));
     assert!(
         !ma.is_empty() && !mb.is_empty(),

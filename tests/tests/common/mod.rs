@@ -105,6 +105,23 @@ pub fn process_alive(pid: u32) -> bool {
     }
 }
 
+/// Blocks until the run recording to `out` holds `bytes`: the plant opens its recording
+/// only once start-up is over, and the file grows with sim time (about 120 kB per sim
+/// second on the paper fleet). Waiting for it reaches a point in the run itself; a
+/// wall-clock sleep after a process appears does not, on a loaded machine (a kill
+/// meant for mid-run landed inside the start-up barrier).
+pub fn wait_for_recording(out: &Path, bytes: u64) {
+    let start = std::time::Instant::now();
+    while std::fs::metadata(out).map_or(0, |m| m.len()) < bytes {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "{} never reached {bytes} bytes",
+            out.display()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
 pub fn metrics_json(file: &Path) -> serde_json::Value {
     let out = run_with_timeout(
         {
