@@ -44,8 +44,9 @@
 //! which is always feasible).
 
 use shared::arrival::{
-    STRING_APPROACH_DECEL_MPS2, earliest_time_to_arrival, earliest_time_to_arrival_at_speed,
-    earliest_time_to_arrival_smooth, min_string_headway_s,
+    STRING_APPROACH_DECEL_MPS2, discharge_step, earliest_time_to_arrival,
+    earliest_time_to_arrival_at_speed, earliest_time_to_arrival_smooth, is_slow_string,
+    min_string_headway_s,
 };
 use shared::profile::{ApproachProfile, Limits};
 use shared::signal::GreenWindow;
@@ -100,9 +101,12 @@ pub struct Cluster {
     pub slots: Vec<Slot>,
     /// The first car of a lane with the smallest earliest arrival (Sec. III.C).
     pub leader: u32,
-    /// The minimum headway (s) between consecutive arrivals of a string in this
-    /// cluster: t_min^h, or more for a slow string ([`min_string_headway_s`]).
+    /// The headway (s) between consecutive arrivals of a string in this cluster:
+    /// t_min^h, or more for a string that crosses at constant speed too slowly for it
+    /// ([`min_string_headway_s`]). In a discharge, the spacing the followers keep.
     pub headway_s: f64,
+    /// The cluster leaves the line as a queue discharge ([`time_discharge`]).
+    pub discharge: bool,
 }
 
 impl Cluster {
@@ -417,10 +421,10 @@ fn resequence_at_string_speed(
     mut slots: Vec<Slot>,
     obstacles: &[Obstacle],
     params: &PlanParams,
-) -> (Vec<Slot>, f64) {
+) -> (Vec<Slot>, f64, bool) {
     let mut headway_s = params.headway_s;
     let base: Vec<f64> = seq_cars.iter().map(|c| c.release_s).collect();
-    for _ in 0..STRING_SPEED_ROUNDS {
+    for round in 0..STRING_SPEED_ROUNDS {
         let leader = leader_of(&slots, candidates);
         let Some(li) = candidates.iter().position(|(c, _)| c.id == leader) else {
             break;
@@ -432,17 +436,26 @@ fn resequence_at_string_speed(
             d_max_mps2: lc.d_max_mps2,
             jerk_max_mps3: lc.jerk_max_mps3,
         };
+        // (A standing leader departs too: a profile must leave the line moving. With
+        // its speed of 0 as the departure the plan failed, and the string was taken
+        // to cross at the speed limit, which no car behind a standing queue can.)
         let v_string = ApproachProfile::plan(
             now_s,
             lc.d0_m,
             lc.v_mps,
             slots[li].t_arr_s,
-            lc.v_mps,
+            lc.v_mps.max(shared::profile::MIN_APPROACH_SPEED_MPS),
             &limits,
         )
         .map_or(params.v_lim_mps, |p| p.approach_speed_mps());
-        // A slow string cannot keep the minimum headway with a safe gap: plan it
-        // with the headway its safety gap needs at that speed.
+        if round == 0 && is_slow_string(v_string) {
+            // Too slow to cross as a string at one speed: the cluster leaves as a
+            // queue does, the lanes and order as sequenced.
+            time_discharge(&mut slots, &seq_cars, v_string, window_end_s, params);
+            return (slots, params.headway_s, true);
+        }
+        // A string that crosses at one speed below the one that keeps the minimum
+        // headway with a safe gap is planned with the headway that gap needs.
         let local = PlanParams {
             headway_s: min_string_headway_s(
                 v_string,
@@ -487,7 +500,50 @@ fn resequence_at_string_speed(
             break;
         }
     }
-    (slots, headway_s)
+    (slots, headway_s, false)
+}
+
+/// Times a cluster that leaves the line as a queue discharge: every lane's first car
+/// keeps its slot and crosses at about `v_first_mps` (the cluster leader's approach
+/// speed), and every car after it crosses once the car ahead has departed a safe
+/// spacing past the line ([`discharge_step`]), or at its own release if that is
+/// later. Cars planned after `window_end_s` are the lane's tail, left to the cut.
+pub fn time_discharge(
+    slots: &mut [Slot],
+    cars: &[SeqCar],
+    v_first_mps: f64,
+    window_end_s: f64,
+    params: &PlanParams,
+) {
+    let lanes = slots.iter().map(|s| s.lane + 1).max().unwrap_or(0);
+    for lane in 0..lanes {
+        let mut order: Vec<usize> = (0..slots.len())
+            .filter(|&i| slots[i].lane == lane)
+            .collect();
+        order.sort_by_key(|&i| slots[i].seq);
+        let mut ahead: Option<(f64, f64)> = None;
+        for &i in &order {
+            let release = cars[i].release_s;
+            let (t, v) = match ahead {
+                None => (slots[i].t_arr_s, v_first_mps),
+                Some((t_prev, v_prev)) => {
+                    let (h, v) = discharge_step(
+                        v_prev,
+                        params.v_lim_mps,
+                        params.car_length_m,
+                        params.d_safe_m,
+                        params.headway_s,
+                    );
+                    ((t_prev + h).max(release), v)
+                }
+            };
+            slots[i].t_arr_s = t;
+            ahead = Some((t, v));
+            if t > window_end_s + GreenWindow::EPS_S {
+                break;
+            }
+        }
+    }
 }
 
 /// Most rounds of [`resequence_at_string_speed`].
@@ -578,8 +634,9 @@ pub fn plan_clusters(
             continue;
         };
         let mut headway_s = params.headway_s;
+        let mut discharge = false;
         if params.realistic {
-            (slots, headway_s) = resequence_at_string_speed(
+            (slots, headway_s, discharge) = resequence_at_string_speed(
                 now_s,
                 w.end_s,
                 &candidates,
@@ -621,6 +678,7 @@ pub fn plan_clusters(
             slots: kept,
             leader,
             headway_s,
+            discharge,
         });
         pending.sort_by(|a, b| a.0.d0_m.total_cmp(&b.0.d0_m));
     }
@@ -659,6 +717,56 @@ mod tests {
                 jerk_max_mps3: c.params.jerk_max_mps3,
             })
             .collect()
+    }
+
+    /// A queue standing at the line when its green starts (cars stopped by a fault):
+    /// it leaves as a discharge, with headways that shrink from about 3 s to t_min, so
+    /// an 8 s green takes six cars a lane. Held at the leader's crawl, the string
+    /// got one car a lane (5 s and more a car).
+    #[test]
+    fn a_queue_standing_at_the_line_leaves_as_a_discharge() {
+        let cars: Vec<CarObs> = (0..12)
+            .map(|i| CarObs {
+                id: i + 1,
+                lane: (i % 2) as usize,
+                d0_m: 1.0 + 7.5 * (i / 2) as f64,
+                v_mps: 0.0,
+                a_max_mps2: 3.5,
+                d_max_mps2: 3.5,
+                jerk_max_mps3: 2.0,
+            })
+            .collect();
+        let p = PlanParams {
+            realistic: true,
+            ..paper_params()
+        };
+        let windows = [GreenWindow {
+            index: 0,
+            start_s: 2.0,
+            end_s: 10.0,
+            yellow_s: 2.0,
+        }];
+        let clusters = plan_clusters(0.0, &cars, &windows, &p);
+        let c = &clusters[0];
+        assert!(c.discharge, "{c:?}");
+        assert_eq!(c.headway_s, p.headway_s);
+        for lane in 0..2 {
+            let mut lane_slots: Vec<&Slot> = c.slots.iter().filter(|s| s.lane == lane).collect();
+            lane_slots.sort_by_key(|s| s.seq);
+            assert_eq!(lane_slots.len(), 6, "{lane_slots:?}");
+            let h: Vec<f64> = lane_slots
+                .windows(2)
+                .map(|w| w[1].t_arr_s - w[0].t_arr_s)
+                .collect();
+            assert!(h[0] > 2.5 && h[0] < 3.5, "{h:?}");
+            assert!(h.windows(2).all(|w| w[1] <= w[0] + 1e-9), "{h:?}");
+            assert!(h.iter().all(|&x| x >= p.headway_s - 1e-9), "{h:?}");
+            // Nobody before its own earliest arrival, nobody after the green.
+            for s in &lane_slots {
+                assert!(s.t_arr_s + 1e-9 >= s.t_e_s.max(2.0), "{s:?}");
+                assert!(s.t_arr_s <= 10.0 + GreenWindow::EPS_S, "{s:?}");
+            }
+        }
     }
 
     #[test]
@@ -804,6 +912,7 @@ mod tests {
             slots,
             leader: 0,
             headway_s: p.headway_s,
+            discharge: false,
         };
         let obs: Vec<CarObs> = cars
             .iter()

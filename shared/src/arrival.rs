@@ -356,3 +356,125 @@ mod headway_tests {
         assert!(slow > 1.2);
     }
 }
+
+/// How a slow string leaves the line (a queue discharge). A string whose crossing
+/// speed is too low for the planned headway with a safe gap ([`is_slow_string`]) does
+/// not cross at that speed: held for the whole string, a crawl of 1-2 m/s (a leader
+/// that stopped at the line, or whose eco-approach to a green far ahead is that slow)
+/// gave headways of 5-15 s, one or two cars per lane in a green. Instead its leader
+/// departs past the line towards its cruise speed ([`departure_accel_mps2`]) and each
+/// follower crosses as soon as the car ahead is a safe spacing past the line
+/// ([`discharge_step`]), the way a queue leaves a green.
+pub const QUEUE_DEPARTURE_ACCEL_MPS2: f64 = 2.0;
+/// Gain (1/s) of the departure's approach to the cruise speed.
+pub const QUEUE_DEPARTURE_GAIN: f64 = 0.5;
+
+/// Below this crossing speed (m/s) a string leaves as a queue: held at one speed it
+/// would need headways of 2.7 s and more ([`min_string_headway_s`]). (Between it and
+/// the speed that keeps t_min, about 9.4 m/s, a string still crosses at one speed, at
+/// its safe headway: a discharge timed there let the cars run up to 2 s off their
+/// plan, where lane changers wait for their gap before the line.)
+pub const QUEUE_SPEED_MPS: f64 = 3.0;
+
+/// Whether a string crossing at `v_mps` leaves as a queue ([`QUEUE_SPEED_MPS`]).
+pub fn is_slow_string(v_mps: f64) -> bool {
+    v_mps < QUEUE_SPEED_MPS
+}
+
+/// Acceleration (m/s^2) of a car of a discharging string past the line at `v_mps`,
+/// towards `v_cruise_mps`.
+pub fn departure_accel_mps2(v_mps: f64, v_cruise_mps: f64) -> f64 {
+    (QUEUE_DEPARTURE_GAIN * (v_cruise_mps - v_mps))
+        .clamp(-QUEUE_DEPARTURE_ACCEL_MPS2, QUEUE_DEPARTURE_ACCEL_MPS2)
+}
+
+/// Front-to-front spacing (m) a string keeps at `v_mps`: a bumper gap of d_safe plus
+/// the margin and time gap of [`min_string_headway_s`], or the planned headway.
+pub fn string_spacing_m(v_mps: f64, length_m: f64, d_safe_m: f64, t_min_s: f64) -> f64 {
+    let v = v_mps.max(0.0);
+    (length_m + d_safe_m + STRING_GAP_MARGIN_M + STRING_TIME_GAP_S * v).max(v * t_min_s)
+}
+
+/// One car of a queue discharge: the car ahead crossed the line at `v_cross_mps`
+/// and departs by [`departure_accel_mps2`] towards `v_cruise_mps`; the next car
+/// crosses once the car ahead is [`string_spacing_m`] (at its speed then) past the
+/// line, following it with its acceleration fed forward (`vehicle::coop`). Returns
+/// that headway (s, never below `t_min_s`) and the speed of the car ahead then, at
+/// which the next car crosses.
+pub fn discharge_step(
+    v_cross_mps: f64,
+    v_cruise_mps: f64,
+    length_m: f64,
+    d_safe_m: f64,
+    t_min_s: f64,
+) -> (f64, f64) {
+    const DT_S: f64 = 0.01;
+    let v_cruise = v_cruise_mps.max(v_cross_mps);
+    let (mut t, mut x, mut v) = (0.0, 0.0, v_cross_mps.max(0.0));
+    // Ten minutes of departure: a bound that never binds (the car ahead reaches its
+    // spacing within seconds), kept so that no input can loop for ever.
+    while t < 600.0 && x < string_spacing_m(v, length_m, d_safe_m, t_min_s) {
+        let a = departure_accel_mps2(v, v_cruise);
+        x += v * DT_S + 0.5 * a * DT_S * DT_S;
+        v += a * DT_S;
+        t += DT_S;
+    }
+    (t.max(t_min_s), v)
+}
+
+#[cfg(test)]
+mod discharge_tests {
+    use super::*;
+
+    #[test]
+    fn a_queue_leaves_with_headways_that_shrink_to_the_minimum() {
+        // From a standstill at the line at 2 m/s^2 the car ahead is t^2 past the line
+        // after t s, and the spacing at its speed 2t is 7.5 + 0.4 t m: t = 2.95 s.
+        // Each car after crosses faster, and the headway falls towards t_min.
+        let (mut v, mut headways) = (0.0, Vec::new());
+        for _ in 0..8 {
+            let (h, v_next) = discharge_step(v, 17.88, 5.0, 2.0, 1.0);
+            assert!(v_next > v, "the queue speeds up");
+            headways.push(h);
+            v = v_next;
+        }
+        assert!((headways[0] - 2.95).abs() < 0.02, "{headways:?}");
+        assert!(
+            headways.windows(2).all(|w| w[1] <= w[0] + 1e-9),
+            "{headways:?}"
+        );
+        assert!(headways.iter().all(|&h| h >= 1.0));
+        assert!(headways[7] < 1.05, "{headways:?}");
+        // Far faster than a string held at its crawl: 5.2 s a car at 1.5 m/s.
+        assert!(min_string_headway_s(1.5, 5.0, 2.0, 1.0) > 5.0);
+    }
+
+    #[test]
+    fn the_car_ahead_is_a_safe_spacing_past_the_line_when_the_next_crosses() {
+        for v0 in [0.0, 0.5, 1.0, 2.0, 2.9] {
+            let (h, v) = discharge_step(v0, 15.0, 4.5, 2.0, 1.0);
+            // Distance the car ahead covered in h under the departure law.
+            let (mut x, mut u, mut t) = (0.0, v0, 0.0);
+            while t < h - 1e-9 {
+                let a = departure_accel_mps2(u, 15.0);
+                x += u * 0.001 + 0.5 * a * 1e-6;
+                u += a * 0.001;
+                t += 0.001;
+            }
+            assert!((u - v).abs() < 0.05, "{v0}: {u} vs {v}");
+            let bumper_gap = x - 4.5;
+            assert!(
+                bumper_gap >= 2.0 + STRING_GAP_MARGIN_M + STRING_TIME_GAP_S * v - 0.05,
+                "{v0}: gap {bumper_gap} at {v}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_departure_never_exceeds_its_bound_and_settles_at_cruise() {
+        assert_eq!(departure_accel_mps2(0.0, 17.88), QUEUE_DEPARTURE_ACCEL_MPS2);
+        assert_eq!(departure_accel_mps2(17.88, 17.88), 0.0);
+        assert!(departure_accel_mps2(17.0, 17.88) < QUEUE_DEPARTURE_ACCEL_MPS2);
+        assert!(is_slow_string(0.0) && is_slow_string(2.9) && !is_slow_string(3.0));
+    }
+}

@@ -264,7 +264,12 @@ pub struct PlanEntry {
     pub lane: u8,
     /// 1-based position in its lane's sequence.
     pub seq: u8,
-    pub _pad: [u8; 5],
+    /// 1 when the cluster leaves the line as a queue discharge (a slow string,
+    /// `shared::arrival::is_slow_string`): its leader departs past the line instead of
+    /// holding its approach speed, and followers keep the string spacing, not their
+    /// planned arrival gaps, behind the car ahead.
+    pub discharge: u8,
+    pub _pad: [u8; 4],
     /// Null in the recording when a malformed message carried NaN (fault injection).
     #[schemars(with = "Option<f64>")]
     pub planned_arrival_s: f64,

@@ -113,6 +113,7 @@ pub fn check_plan_entry(
     if Role::from_u8(e.role).is_none()
         || e.lane as usize >= lanes
         || e.seq == 0
+        || e.discharge > 1
         || e.cluster_size == 0
         || e.green_start_s > e.green_end_s
     {
@@ -362,6 +363,7 @@ mod check_tests {
         assert!(bad_plan(&|e| e.predecessor_id = 9).is_err());
         assert!(bad_plan(&|e| e.role = 3).is_err());
         assert!(bad_plan(&|e| e.seq = 0).is_err());
+        assert!(bad_plan(&|e| e.discharge = 2).is_err());
         assert!(bad_plan(&|e| e.green_end_s = 1.0).is_err());
         assert!(bad_plan(&|e| e.predecessor_arrival_s = f64::NEG_INFINITY).is_err());
 

@@ -537,6 +537,17 @@ fn the_scheduled_outages_example_drops_what_it_names_and_stays_safe() {
     let faults = faults.to_str().unwrap();
     run_ok(&["run", "--policy", "coop", "--faults", faults], &out);
     assert_a_safe_paper_run(&out);
+    // The cars the faults stopped at the line leave the second green as a queue does
+    // (a discharge, `shared::arrival::discharge_step`): six of them. Held at its
+    // leader's crawl, the string of standing cars took two.
+    let m = metrics_json(&out);
+    let second_green: Vec<&Value> = m["vehicles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|v| v["green_index"] == 1)
+        .collect();
+    assert!(second_green.len() >= 5, "{second_green:?}");
 
     const RSU: u64 = u32::MAX as u64;
     const PLAN: u64 = 3;

@@ -9,6 +9,13 @@
 //!   of their planned arrivals (side by side when both are first in their lanes);
 //! - as **follower** follows its predecessor in the lane by Eq. 22 (Fig. 4).
 //!
+//! A cluster the RSU plans as a queue discharge (`PlanEntry::discharge`, a string
+//! slower than `shared::arrival::QUEUE_SPEED_MPS`) differs in two ways: its leader
+//! departs past the line towards its cruise speed (`departure_accel_mps2`) rather
+//! than hold a crawl for the whole cluster, and a follower keeps the string spacing
+//! behind the car ahead, with that car's reported acceleration fed forward, rather
+//! than its planned arrival gap (which the RSU timed from that spacing).
+//!
 //! tau(t) is the age of the reference car's latest BSM plus the actuator delay. The
 //! desired gap uses the *time gap* t_g derived from the planned headway t_h and the
 //! reference speed, t_g = t_h - (l_f + l_r) / v (paper-notes 6), so that the headway
@@ -312,9 +319,14 @@ impl CoopController {
         // The reference is the car ahead in our lane, except for the first car of a
         // lane, whose reference is the cluster leader on another lane.
         let behind_in_lane = plan.role == Role::Follower as u8 || plan.seq > 1;
+        // In a queue discharge a follower keeps the string spacing behind the car
+        // ahead, however far apart their planned arrivals are: that spacing is what
+        // the RSU timed the discharge with (`shared::arrival::discharge_step`).
+        let discharge = behind_in_lane && plan.discharge == 1;
         let (lengths, t_h) = if behind_in_lane {
             // l_if + l_jr: our antenna to our front, their antenna to their rear.
             let l_jr = (j.length_m - p.antenna_to_front_m).max(0.0);
+            let t_h = if discharge { p.headway_coop_s } else { t_h };
             (p.antenna_to_front_m + l_jr, t_h.max(p.headway_coop_s))
         } else {
             // A string leader keeps the offset of the planned arrivals to the cluster
@@ -325,7 +337,13 @@ impl CoopController {
         };
         let t_g = t_h - lengths / v_j.max(1.0) - tau - age;
         let d_g = v_j * (t_g + tau) * p.braking_factor;
-        let d_g = if behind_in_lane {
+        let d_g = if discharge {
+            d_g.max(
+                p.d_safe_m
+                    + shared::arrival::STRING_GAP_MARGIN_M
+                    + shared::arrival::STRING_TIME_GAP_S * v_j,
+            )
+        } else if behind_in_lane {
             d_g.max(p.d_safe_m)
         } else {
             d_g
@@ -339,7 +357,15 @@ impl CoopController {
         let e_x = j.x_m - x_i - lengths - d_g;
         let closing =
             e_x.signum() * (e_x.abs() / GAMMA).min((2.0 * APPROACH_DECEL_MPS2 * e_x.abs()).sqrt());
-        GAMMA * K_CONSENSUS * (closing + v_j - s.speed_mps)
+        let feedforward = if discharge && j.accel_mps2.is_finite() {
+            // A queue accelerates away from the line: without the reference's own
+            // acceleration, Eq. 22 holds a steady acceleration a only a / K (5 m at
+            // 2 m/s^2) behind its place, and every car of the queue crossed later.
+            j.accel_mps2.max(0.0)
+        } else {
+            0.0
+        };
+        feedforward + GAMMA * K_CONSENSUS * (closing + v_j - s.speed_mps)
     }
 
     /// The cluster leader's eco-approach (Eq. 23-30 as paper-notes 7 reads them).
@@ -374,7 +400,11 @@ impl CoopController {
                 v_cruise,
                 &limits,
             );
+            // A cluster that leaves as a queue discharge departs towards cruise speed.
             let profile = first.and_then(|f| {
+                if plan.discharge == 1 {
+                    return Ok(f);
+                }
                 let v_h = f
                     .approach_speed_mps()
                     .max(shared::profile::MIN_APPROACH_SPEED_MPS);
@@ -390,6 +420,11 @@ impl CoopController {
         }
         let back_to_cruise =
             || (K_RETURN * (v_cruise - s.speed_mps)).clamp(-RETURN_ACCEL_MPS2, RETURN_ACCEL_MPS2);
+        // A slow string is not held to its crawl past the line: its leader departs as
+        // the head of a queue does, and the string follows it away.
+        if d_m <= 0.0 && plan.discharge == 1 {
+            return shared::arrival::departure_accel_mps2(s.speed_mps, v_cruise);
+        }
         // Past the line, a leader holds its approach speed for its cluster, and
         // nothing else: once the cluster is through, or with no profile to hold (lost
         // with SPaT), or when it crossed well before its planned arrival (it could no
