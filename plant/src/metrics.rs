@@ -62,6 +62,8 @@ pub struct PlannedSlot {
     pub lane: String,
     pub seq: u32,
     pub arrival_s: f64,
+    /// The cluster leaves the line as a queue discharge (its headways shrink).
+    pub discharge: bool,
 }
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -313,6 +315,7 @@ impl Pass {
                         lane: fleet.road.lanes.get(lane).cloned().unwrap_or_default(),
                         seq: v["seq"].as_u64().unwrap_or(0) as u32,
                         arrival_s: f(&v, "planned_arrival_s").unwrap_or(f64::NAN),
+                        discharge: v["discharge"].as_u64() == Some(1),
                     });
                 }
             }

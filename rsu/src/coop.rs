@@ -77,6 +77,7 @@ impl CoopPlanner {
                 d_min_h_m: d.length_m() + d.d_safe_m,
                 car_length_m: d.length_m(),
                 d_safe_m: d.d_safe_m,
+                lane_change_s: fleet.road.lane_change_s,
                 realistic: true,
             },
             stop_line_m: fleet.road.stop_line_m,

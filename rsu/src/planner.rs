@@ -75,6 +75,9 @@ pub struct PlanParams {
     /// Car length and d_safe, for the safe string headway at low speed.
     pub car_length_m: f64,
     pub d_safe_m: f64,
+    /// How long a lane change takes (s): a cluster leader planned onto another lane
+    /// begins its eco-approach only once it is there.
+    pub lane_change_s: f64,
     /// Earliest arrivals: false = Eq. 2-8 as printed (infinite jerk, crossing at
     /// any speed); true = as the cars really drive: the jerk-bounded half-sine ramp
     /// (Eq. 23-24), and a car that joins a string must cross at the string's speed
@@ -439,9 +442,21 @@ fn resequence_at_string_speed(
         // (A standing leader departs too: a profile must leave the line moving. With
         // its speed of 0 as the departure the plan failed, and the string was taken
         // to cross at the speed limit, which no car behind a standing queue can.)
+        // A leader that changes lanes first does so at constant speed, and plans its
+        // approach once in its lane: planned from now, its approach speed came out
+        // 0.9 m/s above the one it drove (a generated fleet, 3 s lane change), and
+        // every headway of its string 0.15 s short.
+        let (t0_s, d0_m) = if slots[li].lane != lc.lane {
+            (
+                now_s + params.lane_change_s,
+                lc.d0_m - lc.v_mps * params.lane_change_s,
+            )
+        } else {
+            (now_s, lc.d0_m)
+        };
         let v_string = ApproachProfile::plan(
-            now_s,
-            lc.d0_m,
+            t0_s,
+            d0_m,
             lc.v_mps,
             slots[li].t_arr_s,
             lc.v_mps.max(shared::profile::MIN_APPROACH_SPEED_MPS),
@@ -546,6 +561,41 @@ pub fn time_discharge(
     }
 }
 
+/// The cut (Eq. 17-18): which of `slots` wait for the next green. A car planned
+/// after `window_end_s` does, and so does every car planned into a lane behind
+/// where such a car still is (`where_now[i]`: car i's lane and distance to the line
+/// now): it cannot pass it, however soon that car is to change lanes. (On a
+/// generated fleet a cut car waited in its lane for a gap into its planned one, and
+/// the five cars behind it lost the green they were planned into, 40 s off plan.)
+pub fn cut_at_green_end(
+    slots: &[Slot],
+    where_now: &[(usize, f64)],
+    window_end_s: f64,
+) -> Vec<bool> {
+    let mut cut: Vec<bool> = slots
+        .iter()
+        .map(|s| s.t_arr_s > window_end_s + GreenWindow::EPS_S)
+        .collect();
+    loop {
+        let mut more = false;
+        for i in 0..slots.len() {
+            if cut[i] {
+                continue;
+            }
+            let blocked = (0..slots.len()).any(|j| {
+                cut[j] && where_now[j].0 == slots[i].lane && where_now[j].1 < where_now[i].1
+            });
+            if blocked {
+                cut[i] = true;
+                more = true;
+            }
+        }
+        if !more {
+            return cut;
+        }
+    }
+}
+
 /// Most rounds of [`resequence_at_string_speed`].
 pub const STRING_SPEED_ROUNDS: usize = 8;
 
@@ -612,10 +662,21 @@ pub fn plan_clusters(
         if w.end_s < now_s {
             continue;
         }
-        // Initial cluster (Sec. III.A): cars that can arrive by the window's end.
-        let (candidates, later): (Vec<_>, Vec<_>) = pending
-            .iter()
-            .partition(|(_, t_e)| *t_e <= w.end_s + GreenWindow::EPS_S);
+        // Initial cluster (Sec. III.A): cars that can arrive by the window's end,
+        // and that no car of a later window is ahead of in their lane: a car cannot
+        // pass the one ahead of it. (A fast car behind a slow one was planned into
+        // the earlier green, and the slow one, planned into the next, crossed in
+        // the earlier one ahead of it: both 35-40 s off their plans.)
+        let lanes = pending.iter().map(|(c, _)| c.lane + 1).max().unwrap_or(0);
+        let mut blocked_from_m = vec![f64::INFINITY; lanes];
+        for (c, t_e) in &pending {
+            if *t_e > w.end_s + GreenWindow::EPS_S {
+                blocked_from_m[c.lane] = blocked_from_m[c.lane].min(c.d0_m);
+            }
+        }
+        let (candidates, later): (Vec<_>, Vec<_>) = pending.iter().partition(|(c, t_e)| {
+            *t_e <= w.end_s + GreenWindow::EPS_S && c.d0_m < blocked_from_m[c.lane]
+        });
         pending = later;
         if candidates.is_empty() {
             continue;
@@ -647,18 +708,22 @@ pub fn plan_clusters(
             );
         }
         // The cut (Eq. 17-18): arrivals after the green's end wait for the next one.
+        let where_now: Vec<(usize, f64)> =
+            candidates.iter().map(|(c, _)| (c.lane, c.d0_m)).collect();
+        let cut = cut_at_green_end(&slots, &where_now, w.end_s);
         let mut kept = Vec::new();
-        for (slot, (car, t_e)) in slots.drain(..).zip(candidates) {
-            if slot.t_arr_s <= w.end_s + GreenWindow::EPS_S {
-                kept.push(Slot { t_e_s: t_e, ..slot });
-            } else {
+        for ((slot, (car, t_e)), cut) in slots.drain(..).zip(candidates).zip(cut) {
+            if cut {
                 pending.push((car, t_e));
+            } else {
+                kept.push(Slot { t_e_s: t_e, ..slot });
             }
         }
         if kept.is_empty() {
             continue;
         }
-        // A car cut from a lane is that lane's tail, so the kept sequence numbers stand.
+        // A car cut from a lane is that lane's tail (a car behind a cut one in the
+        // lane is cut too), so the kept sequence numbers stand.
         obstacles.extend(kept.iter().map(|s| {
             let d0 = cars.iter().find(|c| c.id == s.id).map_or(0.0, |c| c.d0_m);
             Obstacle {
@@ -699,6 +764,7 @@ mod tests {
             d_min_h_m: f.defaults.length_m() + f.defaults.d_safe_m,
             car_length_m: f.defaults.length_m(),
             d_safe_m: f.defaults.d_safe_m,
+            lane_change_s: f.road.lane_change_s,
             realistic: false,
         }
     }
@@ -1030,6 +1096,7 @@ mod tests {
                 d_min_h_m: 7.0,
                 car_length_m: 5.0,
                 d_safe_m: 2.0,
+                lane_change_s: 3.0,
                 realistic: false,
             };
             let cars: Vec<SeqCar> = (0..n)
@@ -1095,6 +1162,7 @@ mod tests {
                 d_min_h_m: 7.0,
                 car_length_m: 5.0,
                 d_safe_m: 2.0,
+                lane_change_s: 3.0,
                 realistic: false,
             };
             let before = own_lanes(&cars, &p);
@@ -1128,6 +1196,83 @@ mod tests {
         }
     }
 
+    /// A car cut into the next green that is still in the lane another car is
+    /// planned to cross in, ahead of it, takes that car with it (and the one behind),
+    /// but not a car ahead of it, nor one in another lane.
+    #[test]
+    fn a_car_behind_a_cut_car_in_its_lane_is_cut_too() {
+        let slot = |id: u32, lane: usize, seq: usize, t_arr_s: f64| Slot {
+            id,
+            from_lane: lane,
+            lane,
+            seq,
+            t_e_s: 0.0,
+            t_arr_s,
+        };
+        // Car 2 is in lane 1 at 20 m, planned into lane 0 after the green's end (10 s).
+        let slots = [
+            slot(1, 1, 1, 5.0),
+            Slot {
+                from_lane: 1,
+                ..slot(2, 0, 2, 11.0)
+            },
+            slot(3, 1, 2, 6.0),
+            slot(4, 1, 3, 7.0),
+            slot(5, 0, 1, 5.0),
+        ];
+        let where_now = [(1, 10.0), (1, 20.0), (1, 30.0), (1, 40.0), (0, 35.0)];
+        let cut = cut_at_green_end(&slots, &where_now, 10.0);
+        assert_eq!(cut, vec![false, true, true, true, false]);
+        // With car 2 already in lane 0, only the car behind it there waits.
+        let elsewhere = [(1, 10.0), (0, 20.0), (1, 30.0), (1, 40.0), (0, 15.0)];
+        let cut = cut_at_green_end(&slots, &elsewhere, 10.0);
+        assert_eq!(cut, vec![false, true, false, false, false]);
+    }
+
+    /// A fast car behind a slow one in its lane cannot cross before it: it is not in
+    /// an earlier green's cluster than the slow one.
+    #[test]
+    fn no_car_is_clustered_before_the_car_ahead_in_its_lane() {
+        let car = |id: u32, d0_m: f64, v_mps: f64| CarObs {
+            id,
+            lane: 0,
+            d0_m,
+            v_mps,
+            a_max_mps2: 3.5,
+            d_max_mps2: 3.5,
+            jerk_max_mps3: 2.0,
+        };
+        let p = PlanParams {
+            lanes: 1,
+            realistic: true,
+            ..paper_params()
+        };
+        let windows = [
+            GreenWindow {
+                index: 0,
+                start_s: 0.0,
+                end_s: 5.5,
+                yellow_s: 3.0,
+            },
+            GreenWindow {
+                index: 1,
+                start_s: 40.0,
+                end_s: 52.0,
+                yellow_s: 3.0,
+            },
+        ];
+        // Car 1 stands 60 m from the line (t_e past 5.5 s); car 2, 20 m behind it at
+        // the limit, could be there in 4.5 s were it alone.
+        let cars = [car(1, 60.0, 0.0), car(2, 80.0, 17.88)];
+        assert!(earliest_arrival_s(0.0, &cars[0], &p) > 5.5);
+        assert!(earliest_arrival_s(0.0, &cars[1], &p) < 5.5);
+        let clusters = plan_clusters(0.0, &cars, &windows, &p);
+        assert_eq!(clusters.len(), 1, "{clusters:?}");
+        assert_eq!(clusters[0].window.index, 1);
+        let ids: Vec<u32> = clusters[0].slots.iter().map(|s| s.id).collect();
+        assert_eq!(ids.len(), 2, "{ids:?}");
+    }
+
     #[test]
     fn a_car_that_cannot_make_the_green_is_cut_into_the_next() {
         let p = PlanParams {
@@ -1137,6 +1282,7 @@ mod tests {
             d_min_h_m: 7.0,
             car_length_m: 5.0,
             d_safe_m: 2.0,
+            lane_change_s: 3.0,
             realistic: false,
         };
         let windows = [

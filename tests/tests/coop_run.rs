@@ -106,8 +106,10 @@ fn assert_crossed_as_planned(m: &Value, what: &str, desired_headway_s: Option<f6
             }
             planned_headways.push(planned);
         }
-        // A string is closed up: one planned headway for all of it.
-        if let Some(first) = planned_headways.first() {
+        // A string is closed up: one planned headway for all of it (a queue
+        // discharge's headways shrink instead, car by car).
+        let discharge = cars.iter().all(|c| c["plan"]["discharge"] == true);
+        if let Some(first) = planned_headways.first().filter(|_| !discharge) {
             assert!(
                 planned_headways.iter().all(|h| (h - first).abs() < 1e-6),
                 "{what}: string {key:?} has holes: {planned_headways:?}"
@@ -228,7 +230,8 @@ fn generated_three_lane_fleet_with_another_signal_plan_runs_safely() {
 }
 
 /// More generated fleets (40 cars, 3 lanes), both policies: every trip ends, with no
-/// collision and no red-light violation. Seeds 3 and 4 once found two faults: a car
+/// collision and no red-light violation; under Coop-EAD seeds 4 and 5 cross as
+/// planned. Seeds 3 and 4 once found two faults: a car
 /// that had stopped within a metre of the line to wait for a lane change counted as
 /// committed, so nothing planned it again and it waited there for good (seed 3); and a
 /// car that started its lane change, at constant speed, too close to the line crossed
@@ -248,6 +251,13 @@ fn generated_fleets_of_other_seeds_run_safely_under_both_policies() {
             let out = dir.path().join(format!("gen40-{seed}-{policy}.mcap"));
             let m = metrics_of(&fleet, policy, &out);
             assert_safe(&m, &format!("seed {seed} {policy}"));
+            // Seeds 4 and 5 once crossed up to 2.5 s off plan: a cluster leader that
+            // changes lanes first was planned to approach from where it stood, and a
+            // follower stood too close behind a predecessor still to change in for it
+            // to. (Seed 3's second green still runs late: see rsu/README.md.)
+            if policy == "coop" && seed != "3" {
+                assert_crossed_as_planned(&m, &format!("seed {seed} coop"), None);
+            }
         }
     }
 }

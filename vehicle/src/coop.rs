@@ -34,6 +34,7 @@
 //! characteristic equation, and `tests::two_car_string_converges_for_every_delay`
 //! sweeps tau in a delayed simulation.
 
+use shared::arrival::QUEUE_SPEED_MPS;
 use shared::fleet::VehicleParams;
 use shared::msg::{Bsm, Command, Mode, ModeReason, PlanEntry, Role, Sensed};
 use shared::profile::{ApproachProfile, Limits};
@@ -81,6 +82,9 @@ const GUARD_LATE_S: f64 = 0.05;
 const STALE_EXCLUSION_M: f64 = 50.0;
 /// Extra margin (m) over d_safe a lane change demands throughout the manoeuvre.
 const LANE_CHANGE_MARGIN_M: f64 = 1.0;
+/// What a follower leaves beyond the blind-spot sensor's reach behind a predecessor
+/// still to change into its lane (m).
+const LANE_CHANGE_ROOM_M: f64 = 0.5;
 
 #[derive(Debug, Clone, Copy)]
 struct LeaderPlan {
@@ -348,6 +352,21 @@ impl CoopController {
         } else {
             d_g
         };
+        // A predecessor still to change into our lane needs its blind spot clear
+        // (`lane_change_is_safe`) behind its place. Closer, both wait for good: on a
+        // generated fleet a cluster leader stood at the line beside its lane for 10 s
+        // of green, its follower 2.5 m behind the place it was to take.
+        // (Only in a slow string, where 1 s is too short a headway for a safe gap:
+        // faster, the spacing leaves that room or nearly, and held further back at
+        // 13 m/s the follower cost its string the green under `outages.toml`.)
+        let slow =
+            shared::arrival::min_string_headway_s(v_j, p.length_m(), p.d_safe_m, p.headway_coop_s)
+                > p.headway_coop_s + 1e-9;
+        let d_g = if behind_in_lane && (j.lane != s.lane || j.changing_lane == 1) && slow {
+            d_g.max(shared::msg::BLIND_SPOT_M + LANE_CHANGE_ROOM_M)
+        } else {
+            d_g
+        };
         // Eq. 22.
         // Eq. 22 written as K gamma [ e_x / gamma + (v_j - v_i) ]. Far from its place
         // a car would close (or open) the gap at e_x / gamma, which overshoots once
@@ -422,7 +441,16 @@ impl CoopController {
             || (K_RETURN * (v_cruise - s.speed_mps)).clamp(-RETURN_ACCEL_MPS2, RETURN_ACCEL_MPS2);
         // A slow string is not held to its crawl past the line: its leader departs as
         // the head of a queue does, and the string follows it away.
-        if d_m <= 0.0 && plan.discharge == 1 {
+        // So is a leader that reaches the line slower than a string can cross at one
+        // speed (`QUEUE_SPEED_MPS`), whatever the plan expected: one that had to
+        // stand at the line (behind a lane changer, say) held 1.3 m/s for its whole
+        // cluster on a generated fleet, and its followers crossed 6-7 s late.
+        if d_m <= 0.0
+            && (plan.discharge == 1
+                || self
+                    .leader
+                    .is_some_and(|l| l.profile.approach_speed_mps() < QUEUE_SPEED_MPS))
+        {
             return shared::arrival::departure_accel_mps2(s.speed_mps, v_cruise);
         }
         // Past the line, a leader holds its approach speed for its cluster, and
@@ -877,6 +905,89 @@ mod tests {
     /// driven further since it sent it, leaves a shorter gap to the reported position,
     /// and the car asks for more acceleration: K b v_j more per second of age, while
     /// the spacing term is linear.
+    /// In a slow string a follower stands back beyond the blind-spot sensor's
+    /// reach from a predecessor still to change into its lane, so that it can; the
+    /// same car ahead in our lane is followed at the string's spacing.
+    #[test]
+    fn a_follower_leaves_room_for_its_predecessor_to_change_in() {
+        let k = 1000;
+        let (c, mut s, inbox) = scene(k, Role::Follower);
+        s.speed_mps = 2.0;
+        let plan = inbox.plan.unwrap();
+        let p = &c.params;
+        // The predecessor's rear 5 m ahead of our front: more than d_safe, less than
+        // the blind spot's 10 m.
+        let x_ref = s.x_front_m + 5.0 + (5.0 - p.antenna_to_front_m);
+        let ahead = |lane: u8| Bsm {
+            lane,
+            speed_mps: 2.0,
+            accel_mps2: 0.0,
+            ..reference_bsm(k - 1, x_ref)
+        };
+        let in_our_lane = c.consensus_accel(&s, &plan, &ahead(0));
+        let beside = c.consensus_accel(&s, &plan, &ahead(1));
+        assert!(
+            in_our_lane > 0.0,
+            "{in_our_lane}: closes up to the string spacing"
+        );
+        assert!(beside < 0.0, "{beside}: opens the gap for the lane change");
+        // At cruise speed the spacing is the plan's, wherever the predecessor is.
+        s.speed_mps = 12.0;
+        let fast = |lane: u8| Bsm {
+            speed_mps: 12.0,
+            ..ahead(lane)
+        };
+        assert_eq!(
+            c.consensus_accel(&s, &plan, &fast(0)),
+            c.consensus_accel(&s, &plan, &fast(1))
+        );
+    }
+
+    /// A cluster leader whose approach is a crawl departs past the line towards its
+    /// cruise speed instead of holding the crawl for its cluster; one that crossed at
+    /// string speed holds it.
+    #[test]
+    fn a_leader_that_crawls_to_the_line_departs_instead_of_holding() {
+        let k = 1000;
+        let past_line_accel = |arrive_in_s: f64| {
+            let (mut c, s, mut inbox) = scene(k, Role::ClusterLeader);
+            let mut plan = inbox.plan.unwrap();
+            let t_arr = s.t_s + arrive_in_s;
+            plan.planned_arrival_s = t_arr;
+            plan.cluster_last_arrival_s = t_arr + 10.0;
+            plan.green_start_s = s.t_s;
+            plan.green_end_s = t_arr + 20.0;
+            inbox.put_plan(2, plan);
+            c.step(&s, &inbox);
+            let v_h = c.leader.unwrap().profile.approach_speed_mps();
+            // Just past the line, on time, at the approach speed.
+            let k2 = k + (arrive_in_s / STEP) as u64;
+            inbox.put_spat(Spat {
+                k: k2,
+                msg_cnt: 2,
+                ..Spat::default()
+            });
+            let past = Sensed {
+                k: k2,
+                t_s: k2 as f64 * STEP,
+                x_front_m: 300.0 + 0.5,
+                speed_mps: v_h,
+                ..s
+            };
+            (v_h, c.step(&past, &inbox).accel_mps2)
+        };
+        // 100 m in 60 s: a crawl below QUEUE_SPEED_MPS.
+        let (v_slow, a_slow) = past_line_accel(60.0);
+        assert!(v_slow < QUEUE_SPEED_MPS, "{v_slow}");
+        let want = shared::arrival::departure_accel_mps2(v_slow, 12.0);
+        assert!((a_slow - want).abs() < 1e-9, "{a_slow} vs {want}");
+        assert!(a_slow > 1.5);
+        // 100 m in 9 s: it holds its speed (the profile's, nearly no acceleration).
+        let (v_fast, a_fast) = past_line_accel(9.0);
+        assert!(v_fast > QUEUE_SPEED_MPS, "{v_fast}");
+        assert!(a_fast.abs() < 0.5, "{a_fast}");
+    }
+
     #[test]
     fn consensus_law_takes_tau_from_the_reference_bsm_age() {
         let k = 1000;
