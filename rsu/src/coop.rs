@@ -23,7 +23,7 @@ use shared::fleet::Fleet;
 use shared::msg::{Bsm, NO_CAR, PlanEntry, Role};
 use shared::signal::GreenWindow;
 
-use crate::planner::{CarObs, Cluster, PlanParams, plan_clusters};
+use crate::planner::{CarObs, Cluster, PlanParams, SeqCar, plan_clusters};
 
 /// Period of re-broadcasting an unchanged plan.
 pub const REBROADCAST_S: f64 = 1.0;
@@ -186,7 +186,31 @@ impl CoopPlanner {
             self.green_end_of(c.id).is_none() && self.considered.binary_search(&c.id).is_ok()
         });
         let further = unplanned && horizon > self.horizon;
-        if newcomer || slipped || further {
+        let replan = newcomer || slipped || further;
+        // A cluster planned to cross at one speed whose leader has come to a stand
+        // before the line (it waited for a lane change, say) leaves as a queue: its
+        // plan is timed again as a discharge, in place (the same cars, lanes and
+        // order; re-planning the whole fleet there moved cars between greens and
+        // back). On a generated fleet such a cluster's followers crossed 2.3-3.3 s
+        // after their one-speed slots.
+        let stalled = if replan {
+            None
+        } else {
+            self.clusters.iter().position(|c| {
+                !c.discharge
+                    && t_s <= c.window.end_s
+                    && heard.iter().any(|b| {
+                        b.id == c.leader
+                            && t_s - b.k as f64 * self.step_s <= STALE_BSM_S
+                            && b.speed_mps < shared::arrival::STANDSTILL_MPS
+                            && self.observe(b, t_s).is_some_and(|o| o.d0_m > 0.0)
+                    })
+            })
+        };
+        if let Some(i) = stalled {
+            self.retime_as_discharge(i, t_s, heard);
+            self.plan_id += 1;
+        } else if replan {
             self.clusters = plan_clusters(t_s, &obs, windows, &self.params);
             self.green_end.clear();
             for c in &self.clusters {
@@ -207,6 +231,39 @@ impl CoopPlanner {
         self.obs = obs;
         self.last_sent_s = t_s;
         self.entries(k, out);
+    }
+
+    /// Times cluster `i` again as a queue discharge from now: each car's release is
+    /// its earliest arrival from its latest fresh BSM (its old one otherwise).
+    fn retime_as_discharge(&mut self, i: usize, t_s: f64, heard: &[Bsm]) {
+        let c = &self.clusters[i];
+        let cars: Vec<SeqCar> = c
+            .slots
+            .iter()
+            .map(|s| {
+                let now = heard
+                    .iter()
+                    .find(|b| b.id == s.id && t_s - b.k as f64 * self.step_s <= STALE_BSM_S)
+                    .and_then(|b| self.observe(b, t_s));
+                let release = now.map_or(s.t_e_s, |o| {
+                    crate::planner::earliest_arrival_s(t_s, &o, &self.params)
+                });
+                SeqCar {
+                    id: s.id,
+                    lane: s.lane,
+                    d0_m: now.map_or(0.0, |o| o.d0_m),
+                    release_s: release.max(c.window.start_s),
+                }
+            })
+            .collect();
+        let c = &mut self.clusters[i];
+        for (s, car) in c.slots.iter_mut().zip(&cars) {
+            if s.seq == 1 {
+                s.t_arr_s = s.t_arr_s.max(car.release_s);
+            }
+        }
+        crate::planner::time_discharge(&mut c.slots, &cars, 0.0, c.window.end_s, &self.params);
+        c.discharge = true;
     }
 
     /// End of the green window the car is planned into.
@@ -306,6 +363,54 @@ mod tests {
             out.iter().all(|e| e.plan_id == 1),
             "unchanged plan keeps its id"
         );
+    }
+
+    /// A cluster planned to cross at one speed whose leader comes to a stand before
+    /// the line is timed again, once, as a queue discharge: same cars and lanes, a
+    /// new plan id, headways that start near 3.6 s.
+    #[test]
+    fn a_stalled_cluster_is_timed_again_as_a_discharge() {
+        let fleet = Fleet::paper();
+        let mut p = CoopPlanner::new(&fleet, 0.01);
+        let windows = fleet.signal.green_windows_from(0.0, 3);
+        let mut bsms = paper_bsms(&fleet);
+        let mut out = Vec::new();
+        p.step(1, 0.01, &bsms, &windows, &mut out);
+        p.step(11, 0.11, &bsms, &windows, &mut out);
+        let first: Vec<PlanEntry> = std::mem::take(&mut out);
+        assert!(first.iter().all(|e| e.plan_id == 1 && e.discharge == 0));
+        // 20 s in, car 1 (the leader) stands 20 m before the line; the others were
+        // last heard long ago (so none can be judged to slip).
+        let car1 = &fleet.cars[0];
+        bsms[0].k = 2000;
+        bsms[0].speed_mps = 0.0;
+        bsms[0].x_m = fleet.road.stop_line_m - 20.0 - car1.params.antenna_to_front_m;
+        p.step(2000, 20.0, &bsms, &windows, &mut out);
+        assert!(!out.is_empty(), "sent at once");
+        assert!(out.iter().all(|e| e.plan_id == 2), "{out:?}");
+        let c0: Vec<&PlanEntry> = out.iter().filter(|e| e.cluster == 0).collect();
+        assert!(c0.iter().all(|e| e.discharge == 1));
+        for e in &c0 {
+            let before = first.iter().find(|f| f.id == e.id).unwrap();
+            assert_eq!(
+                (e.lane, e.seq, e.role),
+                (before.lane, before.seq, before.role)
+            );
+        }
+        let arrival = |lane: u8, seq: u8| {
+            c0.iter()
+                .find(|e| e.lane == lane && e.seq == seq)
+                .unwrap()
+                .planned_arrival_s
+        };
+        let lane = first.iter().find(|e| e.id == 1).unwrap().lane;
+        assert!(arrival(lane, 1) >= 27.0);
+        let h = arrival(lane, 2) - arrival(lane, 1);
+        assert!(h > 3.0 && h < 4.0, "{h}");
+        // Once: the next re-broadcast keeps the plan.
+        out.clear();
+        p.step(2100, 21.0, &bsms, &windows, &mut out);
+        assert!(out.iter().all(|e| e.plan_id == 2));
     }
 
     #[test]

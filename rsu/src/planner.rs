@@ -786,8 +786,8 @@ mod tests {
     }
 
     /// A queue standing at the line when its green starts (cars stopped by a fault):
-    /// it leaves as a discharge, with headways that shrink from about 3 s to t_min, so
-    /// an 8 s green takes six cars a lane. Held at the leader's crawl, the string
+    /// it leaves as a discharge, with headways that shrink from about 3.6 s to t_min, so
+    /// an 8 s green takes five cars a lane. Held at the leader's crawl, the string
     /// got one car a lane (5 s and more a car).
     #[test]
     fn a_queue_standing_at_the_line_leaves_as_a_discharge() {
@@ -819,12 +819,12 @@ mod tests {
         for lane in 0..2 {
             let mut lane_slots: Vec<&Slot> = c.slots.iter().filter(|s| s.lane == lane).collect();
             lane_slots.sort_by_key(|s| s.seq);
-            assert_eq!(lane_slots.len(), 6, "{lane_slots:?}");
+            assert_eq!(lane_slots.len(), 5, "{lane_slots:?}");
             let h: Vec<f64> = lane_slots
                 .windows(2)
                 .map(|w| w[1].t_arr_s - w[0].t_arr_s)
                 .collect();
-            assert!(h[0] > 2.5 && h[0] < 3.5, "{h:?}");
+            assert!(h[0] > 3.0 && h[0] < 4.0, "{h:?}");
             assert!(h.windows(2).all(|w| w[1] <= w[0] + 1e-9), "{h:?}");
             assert!(h.iter().all(|&x| x >= p.headway_s - 1e-9), "{h:?}");
             // Nobody before its own earliest arrival, nobody after the green.

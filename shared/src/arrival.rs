@@ -368,6 +368,17 @@ mod headway_tests {
 pub const QUEUE_DEPARTURE_ACCEL_MPS2: f64 = 2.0;
 /// Gain (1/s) of the departure's approach to the cruise speed.
 pub const QUEUE_DEPARTURE_GAIN: f64 = 0.5;
+/// Jerk (m/s^3) with which a discharge is timed to build up its acceleration: the
+/// default jerk bound the plant holds every car to. Each car is taken to cross with
+/// none yet: a follower held by its gap until then (which the radar cap does from a
+/// stand) does, and timed with the full acceleration at once, the queue of a
+/// generated fleet crossed 0.8-1.9 s after its slots.
+pub const QUEUE_DEPARTURE_JERK_MPS3: f64 = 2.0;
+/// How much later (s) a follower crosses than the car ahead's departure alone
+/// allows: it learns of that departure a BSM period (0.1 s) and acts on it an
+/// actuator delay (0.05 s, the default fleet's) later. Measured on a standing queue
+/// of a generated fleet: 0.15-0.3 s a car.
+pub const QUEUE_REACTION_S: f64 = 0.15;
 
 /// Below this crossing speed (m/s) a string leaves as a queue: held at one speed it
 /// would need headways of 2.7 s and more ([`min_string_headway_s`]). (Between it and
@@ -396,11 +407,12 @@ pub fn string_spacing_m(v_mps: f64, length_m: f64, d_safe_m: f64, t_min_s: f64) 
 }
 
 /// One car of a queue discharge: the car ahead crossed the line at `v_cross_mps`
-/// and departs by [`departure_accel_mps2`] towards `v_cruise_mps`; the next car
+/// and departs by [`departure_accel_mps2`] towards `v_cruise_mps` (building it up at
+/// [`QUEUE_DEPARTURE_JERK_MPS3`] from none at the line); the next car
 /// crosses once the car ahead is [`string_spacing_m`] (at its speed then) past the
-/// line, following it with its acceleration fed forward (`vehicle::coop`). Returns
-/// that headway (s, never below `t_min_s`) and the speed of the car ahead then, at
-/// which the next car crosses.
+/// line, following it with its acceleration fed forward (`vehicle::coop`), plus
+/// [`QUEUE_REACTION_S`]. Returns that headway (s, never below `t_min_s`) and the
+/// speed of the car ahead then, at which the next car crosses.
 pub fn discharge_step(
     v_cross_mps: f64,
     v_cruise_mps: f64,
@@ -410,16 +422,21 @@ pub fn discharge_step(
 ) -> (f64, f64) {
     const DT_S: f64 = 0.01;
     let v_cruise = v_cruise_mps.max(v_cross_mps);
-    let (mut t, mut x, mut v) = (0.0, 0.0, v_cross_mps.max(0.0));
+    let (mut t, mut x, mut v, mut a) = (0.0, 0.0, v_cross_mps.max(0.0), 0.0f64);
     // Ten minutes of departure: a bound that never binds (the car ahead reaches its
     // spacing within seconds), kept so that no input can loop for ever.
     while t < 600.0 && x < string_spacing_m(v, length_m, d_safe_m, t_min_s) {
-        let a = departure_accel_mps2(v, v_cruise);
+        // From no acceleration at the line, ramped at the jerk bound.
+        let want = departure_accel_mps2(v, v_cruise);
+        a = want.clamp(
+            a - QUEUE_DEPARTURE_JERK_MPS3 * DT_S,
+            a + QUEUE_DEPARTURE_JERK_MPS3 * DT_S,
+        );
         x += v * DT_S + 0.5 * a * DT_S * DT_S;
         v += a * DT_S;
         t += DT_S;
     }
-    (t.max(t_min_s), v)
+    ((t + QUEUE_REACTION_S).max(t_min_s), v)
 }
 
 #[cfg(test)]
@@ -428,9 +445,10 @@ mod discharge_tests {
 
     #[test]
     fn a_queue_leaves_with_headways_that_shrink_to_the_minimum() {
-        // From a standstill at the line at 2 m/s^2 the car ahead is t^2 past the line
-        // after t s, and the spacing at its speed 2t is 7.5 + 0.4 t m: t = 2.95 s.
-        // Each car after crosses faster, and the headway falls towards t_min.
+        // From a standstill at the line the car ahead ramps to 2 m/s^2 in 1 s (1 m/s,
+        // 1/3 m), then is 1/3 + u + u^2 m past the line u s later, at 1 + 2u m/s,
+        // where the spacing is 7.5 + 0.2 (1 + 2u) m: u = 2.43, t = 3.43 s. Each car
+        // after crosses faster, and the headway falls towards t_min.
         let (mut v, mut headways) = (0.0, Vec::new());
         for _ in 0..8 {
             let (h, v_next) = discharge_step(v, 17.88, 5.0, 2.0, 1.0);
@@ -438,13 +456,16 @@ mod discharge_tests {
             headways.push(h);
             v = v_next;
         }
-        assert!((headways[0] - 2.95).abs() < 0.02, "{headways:?}");
+        assert!(
+            (headways[0] - 3.43 - QUEUE_REACTION_S).abs() < 0.02,
+            "{headways:?}"
+        );
         assert!(
             headways.windows(2).all(|w| w[1] <= w[0] + 1e-9),
             "{headways:?}"
         );
         assert!(headways.iter().all(|&h| h >= 1.0));
-        assert!(headways[7] < 1.05, "{headways:?}");
+        assert!(headways[7] < 1.1 + QUEUE_REACTION_S, "{headways:?}");
         // Far faster than a string held at its crawl: 5.2 s a car at 1.5 m/s.
         assert!(min_string_headway_s(1.5, 5.0, 2.0, 1.0) > 5.0);
     }
@@ -453,10 +474,12 @@ mod discharge_tests {
     fn the_car_ahead_is_a_safe_spacing_past_the_line_when_the_next_crosses() {
         for v0 in [0.0, 0.5, 1.0, 2.0, 2.9] {
             let (h, v) = discharge_step(v0, 15.0, 4.5, 2.0, 1.0);
-            // Distance the car ahead covered in h under the departure law.
-            let (mut x, mut u, mut t) = (0.0, v0, 0.0);
-            while t < h - 1e-9 {
-                let a = departure_accel_mps2(u, 15.0);
+            // Distance the car ahead covered under the departure law by the time the
+            // next car could cross, before it reacts.
+            let (mut x, mut u, mut t, mut a) = (0.0, v0, 0.0, 0.0f64);
+            while t < h - QUEUE_REACTION_S - 1e-9 {
+                let j = QUEUE_DEPARTURE_JERK_MPS3 * 0.001;
+                a = departure_accel_mps2(u, 15.0).clamp(a - j, a + j);
                 x += u * 0.001 + 0.5 * a * 1e-6;
                 u += a * 0.001;
                 t += 0.001;

@@ -538,8 +538,9 @@ fn the_scheduled_outages_example_drops_what_it_names_and_stays_safe() {
     run_ok(&["run", "--policy", "coop", "--faults", faults], &out);
     assert_a_safe_paper_run(&out);
     // The cars the faults stopped at the line leave the second green as a queue does
-    // (a discharge, `shared::arrival::discharge_step`): six of them. Held at its
-    // leader's crawl, the string of standing cars took two.
+    // (a discharge, `shared::arrival::discharge_step`): eight of them, and every car
+    // has crossed by the third green. Held at its leader's crawl, the string of
+    // standing cars took two, and the last car crossed in the sixth green.
     let m = metrics_json(&out);
     let second_green: Vec<&Value> = m["vehicles"]
         .as_array()
@@ -547,7 +548,10 @@ fn the_scheduled_outages_example_drops_what_it_names_and_stays_safe() {
         .iter()
         .filter(|v| v["green_index"] == 1)
         .collect();
-    assert!(second_green.len() >= 5, "{second_green:?}");
+    assert!(second_green.len() >= 7, "{second_green:?}");
+    for v in m["vehicles"].as_array().unwrap() {
+        assert!(v["green_index"].as_u64().unwrap() <= 2, "{v}");
+    }
 
     const RSU: u64 = u32::MAX as u64;
     const PLAN: u64 = 3;
