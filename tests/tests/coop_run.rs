@@ -55,7 +55,8 @@ fn assert_safe(m: &Value, what: &str) {
 
 /// Cars cross in the planned lanes and order, within 0.5 s of their planned times.
 /// Inside each string (a lane of a cluster) every follower crosses at its planned
-/// headway within 0.1 s, all at one planned headway; with `desired_headway_s`, every
+/// headway within 0.1 s (0.25 s in a queue discharge), all at one planned headway
+/// (but in a discharge); with `desired_headway_s`, every
 /// measured headway is that one within 10 %.
 fn assert_crossed_as_planned(m: &Value, what: &str, desired_headway_s: Option<f64>) {
     let vehicles = m["vehicles"].as_array().unwrap();
@@ -89,13 +90,17 @@ fn assert_crossed_as_planned(m: &Value, what: &str, desired_headway_s: Option<f6
         let mut sorted = seqs.clone();
         sorted.sort();
         assert_eq!(seqs, sorted, "{what}: string {key:?} crossed out of order");
+        // A queue discharge is timed from a model of how a queue leaves a stand
+        // (`shared::arrival::discharge_step`): its headways hold to 0.25 s.
+        let discharge = cars.iter().all(|c| c["plan"]["discharge"] == true);
+        let tolerance_s = if discharge { 0.25 } else { 0.1 };
         let mut planned_headways = Vec::new();
         for w in cars.windows(2) {
             let measured = num(&w[1]["cross_time_s"]) - num(&w[0]["cross_time_s"]);
             let planned = num(&w[1]["plan"]["arrival_s"]) - num(&w[0]["plan"]["arrival_s"]);
             let (a, b) = (&w[0]["id"], &w[1]["id"]);
             assert!(
-                (measured - planned).abs() <= 0.1,
+                (measured - planned).abs() <= tolerance_s,
                 "{what}: cars {a} -> {b}: headway {measured:.3} s, planned {planned:.3} s"
             );
             if let Some(desired) = desired_headway_s {
@@ -108,7 +113,6 @@ fn assert_crossed_as_planned(m: &Value, what: &str, desired_headway_s: Option<f6
         }
         // A string is closed up: one planned headway for all of it (a queue
         // discharge's headways shrink instead, car by car).
-        let discharge = cars.iter().all(|c| c["plan"]["discharge"] == true);
         if let Some(first) = planned_headways.first().filter(|_| !discharge) {
             assert!(
                 planned_headways.iter().all(|h| (h - first).abs() < 1e-6),
@@ -230,8 +234,7 @@ fn generated_three_lane_fleet_with_another_signal_plan_runs_safely() {
 }
 
 /// More generated fleets (40 cars, 3 lanes), both policies: every trip ends, with no
-/// collision and no red-light violation; under Coop-EAD seeds 4 and 5 cross as
-/// planned. Seeds 3 and 4 once found two faults: a car
+/// collision and no red-light violation; under Coop-EAD they cross as planned. Seeds 3 and 4 once found two faults: a car
 /// that had stopped within a metre of the line to wait for a lane change counted as
 /// committed, so nothing planned it again and it waited there for good (seed 3); and a
 /// car that started its lane change, at constant speed, too close to the line crossed
@@ -251,11 +254,11 @@ fn generated_fleets_of_other_seeds_run_safely_under_both_policies() {
             let out = dir.path().join(format!("gen40-{seed}-{policy}.mcap"));
             let m = metrics_of(&fleet, policy, &out);
             assert_safe(&m, &format!("seed {seed} {policy}"));
-            // Seeds 4 and 5 once crossed up to 2.5 s off plan: a cluster leader that
-            // changes lanes first was planned to approach from where it stood, and a
+            // Seeds 3-5 once crossed up to 10 s off plan: a cluster leader that
+            // changes lanes first was planned to approach from where it stood, a
             // follower stood too close behind a predecessor still to change in for it
-            // to. (Seed 3's second green still runs late: see rsu/README.md.)
-            if policy == "coop" && seed != "3" {
+            // to, and seed 3's second green is a standing queue (a discharge).
+            if policy == "coop" {
                 assert_crossed_as_planned(&m, &format!("seed {seed} coop"), None);
             }
         }

@@ -14,7 +14,8 @@
 //! departs past the line towards its cruise speed (`departure_accel_mps2`) rather
 //! than hold a crawl for the whole cluster, and a follower keeps the string spacing
 //! behind the car ahead, with that car's reported acceleration fed forward, rather
-//! than its planned arrival gap (which the RSU timed from that spacing).
+//! than its planned arrival gap (which the RSU timed from that spacing); a string
+//! leader feeds the cluster leader's acceleration forward too.
 //!
 //! tau(t) is the age of the reference car's latest BSM plus the actuator delay. The
 //! desired gap uses the *time gap* t_g derived from the planned headway t_h and the
@@ -376,10 +377,12 @@ impl CoopController {
         let e_x = j.x_m - x_i - lengths - d_g;
         let closing =
             e_x.signum() * (e_x.abs() / GAMMA).min((2.0 * APPROACH_DECEL_MPS2 * e_x.abs()).sqrt());
-        let feedforward = if discharge && j.accel_mps2.is_finite() {
+        let feedforward = if plan.discharge == 1 && j.accel_mps2.is_finite() {
             // A queue accelerates away from the line: without the reference's own
             // acceleration, Eq. 22 holds a steady acceleration a only a / K (5 m at
             // 2 m/s^2) behind its place, and every car of the queue crossed later.
+            // So for a string leader beside the departing cluster leader: without
+            // it, it crossed 0.2-0.3 s late and its string 0.8 s late.
             j.accel_mps2.max(0.0)
         } else {
             0.0
