@@ -340,8 +340,13 @@ pub const STRING_TIME_GAP_S: f64 = 0.2;
 /// less than d_safe plus the margin between 5 m cars.
 pub fn min_string_headway_s(v_mps: f64, length_m: f64, d_safe_m: f64, t_min_s: f64) -> f64 {
     let v = v_mps.max(0.5);
-    let gap = d_safe_m + STRING_GAP_MARGIN_M + STRING_TIME_GAP_S * v;
-    t_min_s.max((length_m + gap) / v)
+    t_min_s.max((length_m + string_gap_m(v, d_safe_m)) / v)
+}
+
+/// The bumper gap (m) a string car keeps at `v_mps` at the least: d_safe plus the
+/// margin and time gap of the radar cap (`vehicle::gap::GapPolicy::coop`).
+pub fn string_gap_m(v_mps: f64, d_safe_m: f64) -> f64 {
+    d_safe_m + STRING_GAP_MARGIN_M + STRING_TIME_GAP_S * v_mps.max(0.0)
 }
 
 #[cfg(test)]
@@ -399,11 +404,10 @@ pub fn departure_accel_mps2(v_mps: f64, v_cruise_mps: f64) -> f64 {
         .clamp(-QUEUE_DEPARTURE_ACCEL_MPS2, QUEUE_DEPARTURE_ACCEL_MPS2)
 }
 
-/// Front-to-front spacing (m) a string keeps at `v_mps`: a bumper gap of d_safe plus
-/// the margin and time gap of [`min_string_headway_s`], or the planned headway.
+/// Front-to-front spacing (m) a string keeps at `v_mps`: the car and its
+/// [`string_gap_m`], or the planned headway.
 pub fn string_spacing_m(v_mps: f64, length_m: f64, d_safe_m: f64, t_min_s: f64) -> f64 {
-    let v = v_mps.max(0.0);
-    (length_m + d_safe_m + STRING_GAP_MARGIN_M + STRING_TIME_GAP_S * v).max(v * t_min_s)
+    (length_m + string_gap_m(v_mps, d_safe_m)).max(v_mps.max(0.0) * t_min_s)
 }
 
 /// One car of a queue discharge: the car ahead crossed the line at `v_cross_mps`

@@ -343,11 +343,7 @@ impl CoopController {
         let t_g = t_h - lengths / v_j.max(1.0) - tau - age;
         let d_g = v_j * (t_g + tau) * p.braking_factor;
         let d_g = if discharge {
-            d_g.max(
-                p.d_safe_m
-                    + shared::arrival::STRING_GAP_MARGIN_M
-                    + shared::arrival::STRING_TIME_GAP_S * v_j,
-            )
+            d_g.max(shared::arrival::string_gap_m(v_j, p.d_safe_m))
         } else if behind_in_lane {
             d_g.max(p.d_safe_m)
         } else {
