@@ -12,8 +12,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Instant;
 
-use plant::fleetgen::{GenOptions, generate};
-use plant::record::{Record, Recorder, RunInfo};
+use plant::experiments::fleetgen::{GenOptions, generate};
+use plant::recording::writer::{Record, Recorder, RunInfo};
 use shared::msg::{Bsm, Command as Cmd, Decision, MsgClass, Sensed, Spat, Tick};
 
 const CARS: usize = 64;

@@ -1,18 +1,21 @@
-//! The plant: the lockstep clock and vehicle physics, the launcher of a run, the
-//! recorder, and the user's offline tools. `main.rs` is only the command line.
+//! The plant: the lockstep clock and the world's physics, the launcher of a run, the
+//! recording, and the user's offline tools. The binary's command line (`main.rs`,
+//! `cli/`) only turns arguments into calls of what is here.
+//!
+//! Rooms, each a folder:
+//! - [`launch`]: a live run: the child processes, the lockstep loop, the manifest.
+//! - [`world`]: the plant's physics and its referee (crossings, red lights, collisions).
+//! - [`recording`]: the MCAP format (topics, metadata, schemas), its writer and reader.
+//! - [`inspect`]: offline tools on a recording (summary, dump, metrics, export, diff).
+//! - [`figures`]: the time-distance diagram and the sweep plots, one drawing style.
+//! - [`experiments`]: many runs: `compare`, `sweep`, `bench`, generated fleets.
+//!
+//! Architecture invariant: `recording`, `inspect` and `figures` never use `launch`;
+//! an offline tool reads a recording and nothing else.
 
-pub mod bench;
-pub mod compare;
-pub mod dump;
-pub mod export;
+pub mod experiments;
 pub mod figures;
-pub mod fleetgen;
-pub mod metrics;
-pub mod physics;
-pub mod plot;
-pub mod reader;
-pub mod record;
-pub mod run;
-pub mod summary;
-pub mod sweep;
-pub mod sweep_plot;
+pub mod inspect;
+pub mod launch;
+pub mod recording;
+pub mod world;

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
-use plant::run::{Ending, RunOptions};
+use plant::launch::{Ending, RunOptions};
 use shared::faults::FaultPlan;
 use shared::fleet::Fleet;
 
@@ -283,8 +283,8 @@ fn main() -> ExitCode {
             duration,
             quiet,
             match on_node_failure {
-                OnNodeFailure::Abort => plant::run::NodeFailure::Abort,
-                OnNodeFailure::Continue => plant::run::NodeFailure::Continue,
+                OnNodeFailure::Abort => plant::launch::NodeFailure::Abort,
+                OnNodeFailure::Continue => plant::launch::NodeFailure::Continue,
             },
         ),
         Cmd::Compare {
@@ -326,13 +326,13 @@ fn main() -> ExitCode {
             if cars.is_empty() || cars.contains(&0) || reps == 0 || sim_s <= 0.0 {
                 return bad_input("bench: --cars must list sizes > 0, --reps > 0, --sim-s > 0");
             }
-            let opts = plant::bench::BenchOptions {
+            let opts = plant::experiments::bench::BenchOptions {
                 cars,
                 reps,
                 sim_s,
                 policy: policy.name().into(),
             };
-            match plant::bench::bench(&opts, |what| eprintln!("bench: {what}")) {
+            match plant::experiments::bench::bench(&opts, |what| eprintln!("bench: {what}")) {
                 Ok(report) => {
                     print!("{report}");
                     ExitCode::SUCCESS
@@ -351,7 +351,7 @@ fn main() -> ExitCode {
                 to,
             } => inspect_dump(
                 &file,
-                plant::dump::Filter {
+                plant::inspect::dump::Filter {
                     topics,
                     car,
                     from_s: from,
@@ -375,7 +375,7 @@ fn main() -> ExitCode {
                     out,
                 },
         } => fleet_gen(
-            plant::fleetgen::GenOptions {
+            plant::experiments::fleetgen::GenOptions {
                 cars,
                 lanes,
                 seed,
@@ -443,7 +443,7 @@ fn run(
     step: f64,
     duration: Option<f64>,
     quiet: bool,
-    on_node_failure: plant::run::NodeFailure,
+    on_node_failure: plant::launch::NodeFailure,
 ) -> ExitCode {
     if let Err(e) = check_step(step) {
         return bad_input(e);
@@ -477,7 +477,7 @@ fn run(
     let out = out.unwrap_or_else(|| {
         Path::new("recordings").join(format!("{stem}-{}-seed{seed}.mcap", policy.name()))
     });
-    let result = plant::run::run(RunOptions {
+    let result = plant::launch::run(RunOptions {
         fleet,
         fleet_source: source,
         faults,
@@ -495,8 +495,8 @@ fn run(
     });
     match result {
         Ok(r) => {
-            match plant::metrics::from_file(&r.recording) {
-                Ok(m) => print!("{}", plant::metrics::table(&m)),
+            match plant::inspect::metrics::from_file(&r.recording) {
+                Ok(m) => print!("{}", plant::inspect::metrics::table(&m)),
                 Err(e) => return failure(e.context("computing the run's metrics")),
             }
             println!("recording: {}", r.recording.display());
@@ -549,7 +549,7 @@ fn compare(
         if !quiet {
             eprintln!("plant: running {} ...", policy.name());
         }
-        let r = match plant::run::run(RunOptions {
+        let r = match plant::launch::run(RunOptions {
             fleet: fleet.clone(),
             fleet_source: source.clone(),
             faults: faults.clone(),
@@ -572,7 +572,7 @@ fn compare(
             eprintln!("plant: stopped by signal {sig}");
             return ExitCode::from(128 + sig as u8);
         }
-        let m = match plant::metrics::from_file(&r.recording) {
+        let m = match plant::inspect::metrics::from_file(&r.recording) {
             Ok(m) => m,
             Err(e) => return failure(e),
         };
@@ -586,7 +586,7 @@ fn compare(
             source
         );
         let plot_stem = r.recording.with_extension("");
-        match plant::figures::time_distance(&r.recording, &plot_stem, &title) {
+        match plant::figures::time_distance::time_distance(&r.recording, &plot_stem, &title) {
             Ok((png, svg)) => println!(
                 "{}: {}  diagram: {} {}",
                 policy.name(),
@@ -600,7 +600,7 @@ fn compare(
     }
     let coop = metrics.pop().expect("two runs");
     let ego = metrics.pop().expect("two runs");
-    let cmp = plant::compare::Comparison::new(ego, coop);
+    let cmp = plant::inspect::compare::Comparison::new(ego, coop);
     println!();
     print!("{}", cmp.report(&lanes));
     if json {
@@ -642,7 +642,7 @@ fn sweep(a: SweepArgs) -> ExitCode {
     let axes = match a
         .vary
         .iter()
-        .map(|v| plant::sweep::Axis::parse(v, &faults))
+        .map(|v| plant::experiments::sweep::Axis::parse(v, &faults))
         .collect::<Result<Vec<_>, String>>()
     {
         Ok(axes) => axes,
@@ -656,7 +656,7 @@ fn sweep(a: SweepArgs) -> ExitCode {
     let workers = a
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let opts = plant::sweep::SweepOptions {
+    let opts = plant::experiments::sweep::SweepOptions {
         fleet,
         fleet_source: source,
         stem,
@@ -670,17 +670,17 @@ fn sweep(a: SweepArgs) -> ExitCode {
         workers,
         show_progress: !a.quiet,
     };
-    let outcomes = match plant::sweep::sweep(&opts) {
+    let outcomes = match plant::experiments::sweep::sweep(&opts) {
         Ok(o) => o,
         Err(e) => return failure(e),
     };
-    let csv = plant::sweep::results_csv(&axes, &outcomes);
-    let csv_path = plant::sweep::csv_path(&a.out);
+    let csv = plant::experiments::sweep::results_csv(&axes, &outcomes);
+    let csv_path = plant::experiments::sweep::csv_path(&a.out);
     if let Err(e) = std::fs::write(&csv_path, &csv) {
         return failure(anyhow::anyhow!("writing {}: {e}", csv_path.display()));
     }
     println!("{} runs; results: {}", outcomes.len(), csv_path.display());
-    match plant::sweep_plot::plot_sweep(&axes, &outcomes, &a.out) {
+    match plant::figures::sweep::plot_sweep(&axes, &outcomes, &a.out) {
         Ok(paths) => {
             for p in paths {
                 println!("plot: {}", p.display());
@@ -703,7 +703,7 @@ fn inspect_plot(file: &Path, out: Option<PathBuf>) -> ExitCode {
     }
     let stem = out.unwrap_or_else(|| file.with_extension(""));
     let title = format!("{}", file.display());
-    match plant::figures::time_distance(file, &stem, &title) {
+    match plant::figures::time_distance::time_distance(file, &stem, &title) {
         Ok((png, svg)) => {
             println!("{}\n{}", png.display(), svg.display());
             ExitCode::SUCCESS
@@ -726,7 +726,7 @@ fn inspect_export(file: &Path, dir: &Path) -> ExitCode {
     if !file.is_file() {
         return bad_input(format!("{}: no such recording", file.display()));
     }
-    match plant::export::export_csv(file, dir) {
+    match plant::inspect::export::export_csv(file, dir) {
         Ok(paths) => {
             for p in paths {
                 println!("{}", p.display());
@@ -738,7 +738,7 @@ fn inspect_export(file: &Path, dir: &Path) -> ExitCode {
             // file once, without the "exporting the recording" context naming it again.
             let unreadable = e
                 .chain()
-                .find_map(|c| c.downcast_ref::<plant::reader::ReadError>())
+                .find_map(|c| c.downcast_ref::<plant::recording::reader::ReadError>())
                 .map(ToString::to_string);
             match unreadable {
                 Some(why) => bad_input(why),
@@ -767,12 +767,13 @@ fn parse_gap(text: &str) -> Result<(f64, f64), String> {
     Ok((lo, hi))
 }
 
-fn fleet_gen(opts: plant::fleetgen::GenOptions, out: Option<PathBuf>) -> ExitCode {
-    let text =
-        match plant::fleetgen::generate(&opts).and_then(|f| plant::fleetgen::to_toml(&f, &opts)) {
-            Ok(t) => t,
-            Err(e) => return bad_input(format!("fleet gen: {e}")),
-        };
+fn fleet_gen(opts: plant::experiments::fleetgen::GenOptions, out: Option<PathBuf>) -> ExitCode {
+    let text = match plant::experiments::fleetgen::generate(&opts)
+        .and_then(|f| plant::experiments::fleetgen::to_toml(&f, &opts))
+    {
+        Ok(t) => t,
+        Err(e) => return bad_input(format!("fleet gen: {e}")),
+    };
     match out {
         Some(p) => match std::fs::write(&p, text) {
             Ok(()) => {
@@ -791,9 +792,10 @@ fn fleet_gen(opts: plant::fleetgen::GenOptions, out: Option<PathBuf>) -> ExitCod
 /// Exit code for an error reading a recording: 2 when the file is missing or not an
 /// MCAP recording (the user's input), 1 otherwise.
 fn read_failure(e: anyhow::Error) -> ExitCode {
-    if e.chain()
-        .any(|c| c.downcast_ref::<plant::reader::ReadError>().is_some())
-    {
+    if e.chain().any(|c| {
+        c.downcast_ref::<plant::recording::reader::ReadError>()
+            .is_some()
+    }) {
         bad_input(format!("{e:#}"))
     } else {
         failure(e)
@@ -804,7 +806,7 @@ fn inspect_summary(file: &Path, json: bool) -> ExitCode {
     if !file.is_file() {
         return bad_input(format!("{}: no such recording", file.display()));
     }
-    match plant::summary::summarize(file) {
+    match plant::inspect::summary::summarize(file) {
         Ok(s) if json => match serde_json::to_string_pretty(&s) {
             Ok(t) => {
                 println!("{t}");
@@ -816,14 +818,14 @@ fn inspect_summary(file: &Path, json: bool) -> ExitCode {
             Err(e) => failure(e.into()),
         },
         Ok(s) => {
-            print!("{}", plant::summary::render(&s));
+            print!("{}", plant::inspect::summary::render(&s));
             ExitCode::SUCCESS
         }
         Err(e) => read_failure(e),
     }
 }
 
-fn inspect_dump(file: &Path, filter: plant::dump::Filter) -> ExitCode {
+fn inspect_dump(file: &Path, filter: plant::inspect::dump::Filter) -> ExitCode {
     if !file.is_file() {
         return bad_input(format!("{}: no such recording", file.display()));
     }
@@ -834,7 +836,7 @@ fn inspect_dump(file: &Path, filter: plant::dump::Filter) -> ExitCode {
     }
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::with_capacity(1 << 16, stdout.lock());
-    match plant::dump::dump(file, &filter, &mut out) {
+    match plant::inspect::dump::dump(file, &filter, &mut out) {
         Ok(stats) => {
             if let Some(w) = stats.ending.warning(file) {
                 eprintln!("{w}");
@@ -843,7 +845,7 @@ fn inspect_dump(file: &Path, filter: plant::dump::Filter) -> ExitCode {
                 eprintln!(
                     "warning: {} messages were more than {} ms out of log-time order",
                     stats.late,
-                    plant::dump::REORDER_NS / 1_000_000
+                    plant::inspect::dump::REORDER_NS / 1_000_000
                 );
             }
             ExitCode::SUCCESS
@@ -867,7 +869,10 @@ fn inspect_diff(a: &Path, b: &Path, json: bool) -> ExitCode {
             return bad_input(format!("{}: no such recording", f.display()));
         }
     }
-    let (ma, mb) = match (plant::metrics::from_file(a), plant::metrics::from_file(b)) {
+    let (ma, mb) = match (
+        plant::inspect::metrics::from_file(a),
+        plant::inspect::metrics::from_file(b),
+    ) {
         (Ok(x), Ok(y)) => (x, y),
         (Err(e), _) | (_, Err(e)) => return read_failure(e),
     };
@@ -878,7 +883,7 @@ fn inspect_diff(a: &Path, b: &Path, json: bool) -> ExitCode {
         eprintln!("{w}");
     }
     if json {
-        let change = |x: f64, y: f64| plant::compare::change_pct(x, y);
+        let change = |x: f64, y: f64| plant::inspect::compare::change_pct(x, y);
         let body = serde_json::json!({
             "a": ma,
             "b": mb,
@@ -896,7 +901,10 @@ fn inspect_diff(a: &Path, b: &Path, json: bool) -> ExitCode {
     } else {
         println!("A: {} ({}, seed {})", a.display(), ma.policy, ma.seed);
         println!("B: {} ({}, seed {})\n", b.display(), mb.policy, mb.seed);
-        print!("{}", plant::compare::side_by_side(&ma, &mb, "A", "B"));
+        print!(
+            "{}",
+            plant::inspect::compare::side_by_side(&ma, &mb, "A", "B")
+        );
     }
     ExitCode::SUCCESS
 }
@@ -905,7 +913,7 @@ fn inspect_metrics(file: &Path, json: bool) -> ExitCode {
     if !file.is_file() {
         return bad_input(format!("{}: no such recording", file.display()));
     }
-    let m = plant::metrics::from_file(file);
+    let m = plant::inspect::metrics::from_file(file);
     if let Ok(Some(w)) = m.as_ref().map(|m| m.recording_warning.as_ref()) {
         eprintln!("{w}");
     }
@@ -918,7 +926,7 @@ fn inspect_metrics(file: &Path, json: bool) -> ExitCode {
             Err(e) => failure(e.into()),
         },
         Ok(m) => {
-            print!("{}", plant::metrics::table(&m));
+            print!("{}", plant::inspect::metrics::table(&m));
             ExitCode::SUCCESS
         }
         // Not a recording of ours (no MCAP, no run metadata): the user's input.

@@ -14,7 +14,8 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use plant::{dump, export, metrics, reader, summary};
+use plant::inspect::{dump, export, metrics, summary};
+use plant::recording::reader;
 
 /// A read of a mutated ~80 kB file that takes longer than this is a hang.
 const ROUND_LIMIT: Duration = Duration::from_secs(10);

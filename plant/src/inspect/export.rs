@@ -17,7 +17,7 @@ use serde_json::{Value, json};
 use shared::emissions::EmissionClass;
 use shared::msg::Mode;
 
-use crate::metrics;
+use crate::inspect::metrics;
 
 /// Header of every `car_<id>.csv`.
 pub const CSV_HEADER: &str = "time_s,lane,distance_to_stop_line_m,speed_mps,accel_mps2,mode";
@@ -163,7 +163,7 @@ fn export_streaming(recording: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
     if let Some(w) = &m.recording_warning {
         eprintln!("{w}");
     }
-    let fleet = crate::reader::run_fleet(recording)?;
+    let fleet = crate::recording::reader::run_fleet(recording)?;
 
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let lanes = &fleet.road.lanes;
@@ -187,8 +187,8 @@ fn export_streaming(recording: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
         });
     }
 
-    crate::reader::for_each(recording, |item| {
-        let crate::reader::Item::Message(msg) = item else {
+    crate::recording::reader::for_each(recording, |item| {
+        let crate::recording::reader::Item::Message(msg) = item else {
             return Ok(true);
         };
         let topic = msg.channel.topic.as_str();
@@ -292,7 +292,7 @@ fn export_streaming(recording: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::{RUN_METADATA, topic};
+    use crate::recording::writer::{RUN_METADATA, topic};
     use shared::fleet::Fleet;
     use shared::msg::{Command, Sensed};
     use std::io::Cursor;

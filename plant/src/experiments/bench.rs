@@ -19,8 +19,8 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use shared::fleet::Fleet;
 
-use crate::fleetgen::{GenOptions, generate};
-use crate::run::{RunOptions, run};
+use crate::experiments::fleetgen::{GenOptions, generate};
+use crate::launch::{RunOptions, run};
 
 #[derive(Debug, Clone)]
 pub struct BenchOptions {
@@ -214,7 +214,10 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Stri
                     "-".into()
                 },
                 if *m == Mode::Full {
-                    format!("{queued:.0} of {}, {blocked:.1}", crate::record::BATCHES)
+                    format!(
+                        "{queued:.0} of {}, {blocked:.1}",
+                        crate::recording::writer::BATCHES
+                    )
                 } else {
                     "-".into()
                 },
@@ -272,7 +275,7 @@ fn paper_to_the_end(
             let t0 = Instant::now();
             let r = run(o).with_context(|| format!("the paper scenario, {policy}"))?;
             // As `plant run` does before it prints its table.
-            crate::metrics::from_file(&r.recording)?;
+            crate::inspect::metrics::from_file(&r.recording)?;
             whole.push(t0.elapsed().as_secs_f64());
             let loop_s: f64 = r.tick_wall_s.iter().sum();
             sim = r.tick_wall_s.len() as f64 * 0.01;

@@ -52,7 +52,7 @@ pub const SIZE: (u32, u32) = (1600, 1000);
 /// The family name the embedded font is registered under; it is also plotters'
 /// default family, so every text element uses it.
 const FONT: &str = "sans-serif";
-static DEJAVU_SANS: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static DEJAVU_SANS: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 
 const TITLE_PX: u32 = 32;
 const TITLE_AREA_PX: u32 = 52;

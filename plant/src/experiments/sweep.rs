@@ -10,8 +10,8 @@ use anyhow::{Context, Result, anyhow};
 use shared::faults::FaultPlan;
 use shared::fleet::Fleet;
 
-use crate::metrics::{self, Metrics};
-use crate::run::{Ending, RunOptions};
+use crate::inspect::metrics::{self, Metrics};
+use crate::launch::{Ending, RunOptions};
 
 /// One `--vary KEY=V1,V2,...`.
 #[derive(Debug, Clone, PartialEq)]
@@ -183,7 +183,7 @@ fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
         .iter()
         .map(|(k, v)| format!("{k}={v}"))
         .collect();
-    let r = crate::run::run(RunOptions {
+    let r = crate::launch::run(RunOptions {
         fleet: opts.fleet.clone(),
         fleet_source: opts.fleet_source.clone(),
         faults,

@@ -19,7 +19,7 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use shared::msg::{Bsm, Command, Decision, Map, PlanEntry, Sensed, Spat, Tick};
 
-use crate::physics::PlantEvent;
+use crate::world::PlantEvent;
 
 /// What the lockstep loop hands the writer. `k` is the tick it belongs to.
 #[derive(Debug, Clone)]
@@ -555,7 +555,7 @@ impl Totals {
             Record::Bsm(..) | Record::Spat(_) | Record::Map(_) => self.sent += 1,
             Record::Event(e) => {
                 *self.events.entry(e.kind.name()).or_insert(0) += 1;
-                if let crate::physics::EventKind::ModeChange { reason, .. } = &e.kind {
+                if let crate::world::EventKind::ModeChange { reason, .. } = &e.kind {
                     *self.mode_changes.entry(reason.name()).or_insert(0) += 1;
                 }
             }

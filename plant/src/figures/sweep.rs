@@ -8,7 +8,7 @@
 //! smallest, for the gap), one figure per policy. d_safe = 2 m is drawn on the min-gap panels.
 //!
 //! Text uses DejaVu Sans embedded in the binary, registered with plotters the same
-//! way as in [`crate::plot`].
+//! way as in [`crate::figures::diagram`].
 
 use std::path::{Path, PathBuf};
 
@@ -19,8 +19,8 @@ use plotters::prelude::*;
 use plotters::style::FontTransform;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use crate::metrics::Totals;
-use crate::sweep::{Axis, Outcome};
+use crate::experiments::sweep::{Axis, Outcome};
+use crate::inspect::metrics::Totals;
 
 /// Image size in pixels.
 pub const SIZE: (u32, u32) = (1600, 1000);
@@ -75,7 +75,7 @@ type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 /// `job.settings` keys; outcomes lacking a key or with a value not on its axis are
 /// skipped. Errors if `axes` is empty or no outcome matches.
 pub fn plot_sweep(axes: &[Axis], outcomes: &[Outcome], dir: &Path) -> Result<Vec<PathBuf>> {
-    crate::plot::register_embedded_font()?;
+    crate::figures::diagram::register_embedded_font()?;
     let table = Table::new(axes, outcomes)?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let mut written = Vec::new();
@@ -379,7 +379,7 @@ impl Table {
 }
 
 /// plotters' ab_glyph rasteriser draws a vertically centred label about 0.27 em above
-/// its anchor (see [`crate::plot`]); this moves the anchor down to match.
+/// its anchor (see [`crate::figures::diagram`]); this moves the anchor down to match.
 fn raster_shift(px: u32) -> i32 {
     (0.27 * f64::from(px)).round() as i32
 }
@@ -412,7 +412,7 @@ const J_SHIFT_EM: f64 = 0.18;
 /// its line on `at` (pixels of `area`) and anchored there by `h` along it.
 ///
 /// Works around plotters' ab_glyph rasteriser, which draws a centred line about
-/// 0.27 em before its anchor (see [`crate::plot`]) and puts each glyph's ink at the
+/// 0.27 em before its anchor (see [`crate::figures::diagram`]) and puts each glyph's ink at the
 /// pen, ignoring its left side bearing: that leaves a gap before a `J` ("k J"), so a
 /// J is drawn on its own, moved back.
 fn text_line(
@@ -1047,8 +1047,8 @@ mod tests {
     use std::collections::BTreeMap;
 
     use super::*;
-    use crate::metrics::{ChannelMetrics, Latency, Metrics};
-    use crate::sweep::{Job, grid};
+    use crate::experiments::sweep::{Job, grid};
+    use crate::inspect::metrics::{ChannelMetrics, Latency, Metrics};
 
     struct TempDir(PathBuf);
 

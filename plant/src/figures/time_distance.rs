@@ -8,8 +8,8 @@ use anyhow::{Result, anyhow};
 use serde_json::Value;
 use shared::fleet::Fleet;
 
-use crate::plot::{self, Diagram, SignalBand, Trajectory};
-use crate::reader::run_metadata;
+use crate::figures::diagram::{self, Diagram, SignalBand, Trajectory};
+use crate::recording::reader::run_metadata;
 
 /// One point per this many sim seconds is plenty for a figure (and keeps SVGs small).
 const SAMPLE_S: f64 = 0.1;
@@ -39,8 +39,8 @@ pub fn time_distance(recording: &Path, stem: &Path, title: &str) -> Result<(Path
         })
         .collect();
     let mut end_s: f64 = 0.0;
-    let ending = crate::reader::for_each(recording, |item| {
-        let crate::reader::Item::Message(msg) = item else {
+    let ending = crate::recording::reader::for_each(recording, |item| {
+        let crate::recording::reader::Item::Message(msg) = item else {
             return Ok(true);
         };
         let topic = msg.channel.topic.as_str();
@@ -78,7 +78,7 @@ pub fn time_distance(recording: &Path, stem: &Path, title: &str) -> Result<(Path
             state,
         })
         .collect();
-    plot::time_distance(
+    diagram::time_distance(
         &Diagram {
             title,
             lanes: &fleet.road.lanes,

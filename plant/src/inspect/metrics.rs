@@ -13,8 +13,8 @@ use shared::dynamics;
 use shared::emissions::{EmissionClass, Emissions};
 use shared::fleet::Fleet;
 
-use crate::reader::Item;
-use crate::record::{RUN_METADATA, topic};
+use crate::recording::reader::Item;
+use crate::recording::writer::{RUN_METADATA, topic};
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct VehicleMetrics {
@@ -151,7 +151,7 @@ fn f(v: &Value, key: &str) -> Option<f64> {
 /// gives the metrics of what it holds, and says so in `recording_warning`.
 pub fn from_file(path: &Path) -> Result<Metrics> {
     let mut pass: Option<Pass> = None;
-    let ending = crate::reader::for_each(path, |item| {
+    let ending = crate::recording::reader::for_each(path, |item| {
         match item {
             Item::Metadata(m) if m.name == RUN_METADATA && pass.is_none() => {
                 pass = Some(Pass::new(&m.metadata)?);
@@ -738,7 +738,9 @@ mod tests {
             })
             .collect();
         for batch in [&d[..], &d[..0]] {
-            let json = serde_json::to_vec(&crate::record::DecisionBatch::of(5, 2, batch)).unwrap();
+            let json =
+                serde_json::to_vec(&crate::recording::writer::DecisionBatch::of(5, 2, batch))
+                    .unwrap();
             let by_serde: DecisionFields = serde_json::from_slice(&json).unwrap();
             assert_eq!(DecisionFields::scan(&json), Some(by_serde));
         }

@@ -21,8 +21,8 @@ use shared::msg::{
 };
 use shared::transport::{self, Domain, Role, RunServices, RunSize};
 
-use crate::physics::{EventKind, PlantEvent, World};
-use crate::record::{Record, Recorder, RunInfo};
+use crate::recording::writer::{Record, Recorder, RunInfo};
+use crate::world::{EventKind, PlantEvent, World};
 
 /// How a run ended, for the exit code.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -104,7 +104,7 @@ pub struct RunResult {
     /// Peak resident memory of the first vehicle process (kB), read before it exits.
     pub vehicle_peak_rss_kb: Option<u64>,
     /// How far the recorder's writer fell behind the loop.
-    pub recorder_lag: crate::record::RecorderLag,
+    pub recorder_lag: crate::recording::writer::RecorderLag,
 }
 
 /// Longest sim time a run may take when no `--duration` is given and some car never
@@ -771,7 +771,7 @@ fn write_manifest(
     run_id: &str,
     pids: &[(String, u32)],
     speed: &LoopSpeed,
-    lag: &crate::record::RecorderLag,
+    lag: &crate::recording::writer::RecorderLag,
 ) -> Result<PathBuf> {
     let path = PathBuf::from(format!("{}.run.json", recording.display()));
     let mut procs = vec![serde_json::json!({"role": "plant", "pid": std::process::id()})];

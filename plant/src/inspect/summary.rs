@@ -16,8 +16,8 @@ use mcap::records::Record;
 use serde::Serialize;
 use serde_json::Value;
 
-use crate::reader::{self, Item};
-use crate::record::{RUN_METADATA, RUN_TOTALS_METADATA, topic};
+use crate::recording::reader::{self, Item};
+use crate::recording::writer::{RUN_METADATA, RUN_TOTALS_METADATA, topic};
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct TopicSummary {
@@ -143,7 +143,8 @@ fn from_summary_section(path: &Path, bytes: u64) -> Result<Section> {
     // answered by a scan instead of a buffer of that size.
     if summary_start == 0
         || summary_start >= bytes - FOOTER_BYTES
-        || bytes - FOOTER_BYTES - summary_start > crate::reader::RECORD_LIMIT_BYTES as u64
+        || bytes - FOOTER_BYTES - summary_start
+            > crate::recording::reader::RECORD_LIMIT_BYTES as u64
     {
         return Ok(Section::Absent);
     }

@@ -315,7 +315,7 @@ pub fn run_metadata(path: &Path) -> anyhow::Result<BTreeMap<String, String>> {
     let mut found = None;
     let ending = for_each(path, |item| {
         if let Item::Metadata(m) = item
-            && m.name == crate::record::RUN_METADATA
+            && m.name == crate::recording::writer::RUN_METADATA
         {
             found = Some(m.metadata.clone());
             return Ok(false);
@@ -326,7 +326,7 @@ pub fn run_metadata(path: &Path) -> anyhow::Result<BTreeMap<String, String>> {
         anyhow::anyhow!(
             "{}: the recording has no `{}` metadata{}",
             path.display(),
-            crate::record::RUN_METADATA,
+            crate::recording::writer::RUN_METADATA,
             if ending.is_complete() {
                 ""
             } else {

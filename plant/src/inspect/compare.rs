@@ -9,7 +9,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
-use crate::metrics::{Metrics, VehicleMetrics};
+use crate::inspect::metrics::{Metrics, VehicleMetrics};
 
 /// Signed relative change from `base` to `new`, in percent (None if base is 0).
 pub fn change_pct(base: f64, new: f64) -> Option<f64> {

@@ -1,0 +1,5 @@
+//! Experiments: many runs of the emulator and what they add up to.
+
+pub mod bench;
+pub mod fleetgen;
+pub mod sweep;

@@ -1,0 +1,8 @@
+//! Offline tools on a recording: what `plant inspect` runs. Each reads the recording
+//! through [`crate::recording::reader`] and nothing else.
+
+pub mod compare;
+pub mod dump;
+pub mod export;
+pub mod metrics;
+pub mod summary;
