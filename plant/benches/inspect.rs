@@ -36,7 +36,7 @@ fn write_recording(path: &Path, target_bytes: u64) -> (u64, f64) {
         RunInfo {
             fleet_toml: toml::to_string(&fleet).unwrap(),
             fleet_source: "bench: generated 64 cars".into(),
-            policy: "coop".into(),
+            policy: shared::policy::Policy::Coop,
             seed: 0,
             step_s: STEP_S,
             faults_toml: String::new(),

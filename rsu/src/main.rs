@@ -8,6 +8,7 @@ use shared::channel::{self, Channel, HoldBuffer};
 use shared::faults::FaultPlan;
 use shared::fleet::Fleet;
 use shared::msg::{Bsm, Decision, MsgClass, PlanEntry, RSU_ID, TxMeta};
+use shared::policy::Policy;
 use shared::radio::{Heard, RadioReceiver};
 use shared::signal::GreenWindow;
 use shared::transport::{self, Domain, Lockstep, Role, RunServices, RunSize, TickWait};
@@ -37,8 +38,8 @@ struct Args {
     #[arg(long)]
     bare: bool,
     /// `coop`: plan clusters from the BSMs heard; `ego`: signal only.
-    #[arg(long, default_value = "ego")]
-    policy: String,
+    #[arg(long, default_value_t = Policy::Ego)]
+    policy: Policy,
 }
 
 /// Green windows the planner looks at: enough to place a fleet that needs several
@@ -83,7 +84,7 @@ fn main() -> Result<()> {
     let rsu_x_m = fleet.road.stop_line_m;
     let air = TxMeta { true_x_m: rsu_x_m };
 
-    let coop = args.policy == "coop";
+    let coop = args.policy == Policy::Coop;
     let mut planner = coop.then(|| rsu::coop::CoopPlanner::new(&fleet, args.step));
     // SPaT goes out with the BSMs (receivers read both on the tick after).
     let bsm_period = shared::msg::bsm_period_ticks(args.step);

@@ -15,6 +15,7 @@ pub mod faults;
 pub mod fleet;
 pub mod input;
 pub mod msg;
+pub mod policy;
 pub mod profile;
 pub mod radio;
 pub mod signal;

@@ -2,12 +2,13 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Context, Result, anyhow};
 use clap::Parser;
 use shared::channel::{self, Channel, HoldBuffer};
 use shared::faults::FaultPlan;
 use shared::fleet::Fleet;
 use shared::msg::{Bsm, Decision, Map, MsgClass, PlanEntry, RSU_ID, Spat, TxMeta};
+use shared::policy::Policy;
 use shared::radio::{Heard, RadioReceiver};
 use shared::transport::{self, Domain, Lockstep, Role, RunServices, RunSize, TickWait};
 use vehicle::{CoopController, EgoController, Inbox, bsm_of};
@@ -36,8 +37,8 @@ struct Args {
     slot: usize,
     #[arg(long)]
     step: f64,
-    #[arg(long, default_value = "ego")]
-    policy: String,
+    #[arg(long, default_value_t = Policy::Ego)]
+    policy: Policy,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Fault plan (TOML) the plant validated; without it the channel is ideal.
@@ -100,14 +101,13 @@ fn main() -> Result<()> {
     let mut map_hold: HoldBuffer<Map> = HoldBuffer::with_capacity(held + 8);
     let mut inbox = Inbox::with_capacity(size.vehicles);
     let mut plan_hold: HoldBuffer<PlanEntry> = HoldBuffer::with_capacity(4 * held);
-    let mut controller = match args.policy.as_str() {
-        "ego" => Controller::Ego(EgoController::new(car.params.clone(), args.step)),
-        "coop" => Controller::Coop(CoopController::new(
+    let mut controller = match args.policy {
+        Policy::Ego => Controller::Ego(EgoController::new(car.params.clone(), args.step)),
+        Policy::Coop => Controller::Coop(CoopController::new(
             car.params.clone(),
             args.step,
             fleet.road.lane_change_s,
         )),
-        other => bail!("unknown policy `{other}` (ego or coop)"),
     };
     let mut msg_cnt = 0u32;
     // What arrived in shared memory but is not yet on the air for us: a message sent

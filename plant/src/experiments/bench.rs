@@ -18,6 +18,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use shared::fleet::Fleet;
+use shared::policy::Policy;
 
 use crate::experiments::fleetgen::{GenOptions, generate};
 use crate::launch::{RunOptions, run};
@@ -27,8 +28,8 @@ pub struct BenchOptions {
     pub cars: Vec<usize>,
     pub reps: usize,
     pub sim_s: f64,
-    /// Policy of the full runs: "coop" or "ego".
-    pub policy: String,
+    /// Policy of the full runs.
+    pub policy: Policy,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -93,7 +94,7 @@ fn cpu_s() -> f64 {
 fn one(fleet: &Fleet, mode: Mode, opts: &BenchOptions, dir: &Path) -> Result<Sample> {
     let sim_s = opts.sim_s;
     let out = dir.join("bench.mcap");
-    let mut o = RunOptions::new(fleet.clone(), &opts.policy, out.clone());
+    let mut o = RunOptions::new(fleet.clone(), opts.policy, out.clone());
     o.fleet_source = format!("bench: {} cars", fleet.cars.len());
     o.duration_s = Some(sim_s);
     o.record = mode == Mode::Full;
@@ -260,7 +261,7 @@ fn paper_to_the_end(
         "| policy | sim s | loop: sim s / wall s | whole command: wall s | recording (MB) |"
     );
     let _ = writeln!(report, "|---|---|---|---|---|");
-    for policy in ["ego", "coop"] {
+    for policy in Policy::ALL {
         let (mut speed, mut whole, mut sim, mut mb) = (Vec::new(), Vec::new(), 0.0, 0.0);
         for rep in 0..opts.reps {
             progress(&format!(

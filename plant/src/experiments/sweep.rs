@@ -8,10 +8,10 @@ use std::sync::Mutex;
 
 use anyhow::{Context, Result, anyhow};
 use shared::faults::FaultPlan;
-use shared::fleet::Fleet;
+use shared::policy::Policy;
 
 use crate::inspect::metrics::{self, Metrics};
-use crate::launch::{Ending, RunOptions};
+use crate::launch::{BadArgument, RunOptions, Scenario, Stopped};
 
 /// One `--vary KEY=V1,V2,...`.
 #[derive(Debug, Clone, PartialEq)]
@@ -22,25 +22,26 @@ pub struct Axis {
 
 impl Axis {
     /// Parse `KEY=V1,V2,...`; the key is checked against the fault plan.
-    pub fn parse(arg: &str, plan: &FaultPlan) -> Result<Axis, String> {
+    pub fn parse(arg: &str, plan: &FaultPlan) -> Result<Axis, BadArgument> {
+        let bad = |why: String| BadArgument(format!("--vary {arg}: {why}"));
         let (key, values) = arg
             .split_once('=')
-            .ok_or_else(|| format!("--vary {arg}: expected KEY=V1,V2,..."))?;
+            .ok_or_else(|| bad("expected KEY=V1,V2,...".into()))?;
         let values = values
             .split(',')
             .map(|v| {
                 v.trim()
                     .parse::<f64>()
-                    .map_err(|_| format!("--vary {arg}: `{v}` is not a number"))
+                    .map_err(|_| bad(format!("`{v}` is not a number")))
             })
-            .collect::<Result<Vec<f64>, String>>()?;
+            .collect::<Result<Vec<f64>, BadArgument>>()?;
         if values.is_empty() {
-            return Err(format!("--vary {arg}: no values"));
+            return Err(bad("no values".into()));
         }
         for v in &values {
             plan.clone()
                 .set(key.trim(), *v)
-                .map_err(|e| format!("--vary {arg}: {e}"))?;
+                .map_err(|e| bad(e.to_string()))?;
         }
         Ok(Axis {
             key: key.trim().to_string(),
@@ -55,11 +56,11 @@ pub struct Job {
     pub index: usize,
     pub settings: Vec<(String, f64)>,
     pub seed: u64,
-    pub policy: String,
+    pub policy: Policy,
 }
 
 /// Every combination of the axes' values, for every seed and policy, in a fixed order.
-pub fn grid(axes: &[Axis], seeds: u64, policies: &[String]) -> Vec<Job> {
+pub fn grid(axes: &[Axis], seeds: u64, policies: &[Policy]) -> Vec<Job> {
     let mut combos: Vec<Vec<(String, f64)>> = vec![Vec::new()];
     for axis in axes {
         combos = combos
@@ -81,7 +82,7 @@ pub fn grid(axes: &[Axis], seeds: u64, policies: &[String]) -> Vec<Job> {
                     index: jobs.len(),
                     settings: settings.clone(),
                     seed,
-                    policy: policy.clone(),
+                    policy: *policy,
                 });
             }
         }
@@ -90,14 +91,11 @@ pub fn grid(axes: &[Axis], seeds: u64, policies: &[String]) -> Vec<Job> {
 }
 
 pub struct SweepOptions {
-    pub fleet: Fleet,
-    pub fleet_source: String,
-    pub stem: String,
-    pub faults: FaultPlan,
-    pub faults_source: String,
+    /// The fleet and the fault plan the settings are varied on.
+    pub scenario: Scenario,
     pub axes: Vec<Axis>,
     pub seeds: u64,
-    pub policies: Vec<String>,
+    pub policies: Vec<Policy>,
     pub step_s: f64,
     pub out_dir: PathBuf,
     pub workers: usize,
@@ -146,7 +144,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<Vec<Outcome>> {
                 while let Some(job) = queue.lock().ok().and_then(|mut q| q.next()) {
                     let index = job.index;
                     let outcome = run_job(opts, job);
-                    let stop = matches!(&outcome, Err(e) if e.to_string().contains("signal"));
+                    let stop = matches!(&outcome, Err(e) if e.is::<Stopped>());
                     if let Ok(mut r) = results.lock() {
                         r[index] = Some(outcome);
                     }
@@ -173,41 +171,68 @@ pub fn sweep(opts: &SweepOptions) -> Result<Vec<Outcome>> {
 }
 
 fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
-    let mut faults = opts.faults.clone();
+    let mut faults = opts.scenario.faults.clone();
     for (k, v) in &job.settings {
-        faults.set(k, *v).map_err(|e| anyhow!("{e}"))?;
+        faults.set(k, *v)?;
     }
-    let out = opts.out_dir.join(recording_name(&opts.stem, &job));
+    let out = opts.out_dir.join(recording_name(&opts.scenario.stem, &job));
     let settings: Vec<String> = job
         .settings
         .iter()
         .map(|(k, v)| format!("{k}={v}"))
         .collect();
-    let r = crate::launch::run(RunOptions {
-        fleet: opts.fleet.clone(),
-        fleet_source: opts.fleet_source.clone(),
-        faults,
-        faults_source: format!("{} with {}", opts.faults_source, settings.join(" ")),
-        policy: job.policy.clone(),
-        seed: job.seed,
-        step_s: opts.step_s,
-        duration_s: None,
-        out,
-        show_progress: false,
-        on_node_failure: Default::default(),
-        record: true,
-        bare: false,
-        time_ticks: false,
-    })
-    .with_context(|| format!("run {} ({})", job.index, settings.join(" ")))?;
-    if let Ending::Signalled(sig) = r.ending {
-        return Err(anyhow!("stopped by signal {sig}"));
+    let mut run = RunOptions::of_scenario(&opts.scenario, job.policy, out);
+    run.faults = faults;
+    run.faults_source = format!(
+        "{} with {}",
+        opts.scenario.faults_source,
+        settings.join(" ")
+    );
+    run.seed = job.seed;
+    run.step_s = opts.step_s;
+    let r = crate::launch::run(run)
+        .with_context(|| format!("run {} ({})", job.index, settings.join(" ")))?;
+    if let Some(stopped) = r.ending.stopped() {
+        return Err(stopped.into());
     }
     let metrics = metrics::from_file(&r.recording)?;
     Ok(Outcome {
         job,
         recording: r.recording,
         metrics,
+    })
+}
+
+/// What a whole sweep left: its runs, `results.csv`, the plots, and the safety
+/// figures over all runs.
+pub struct SweepReport {
+    pub outcomes: Vec<Outcome>,
+    pub csv: PathBuf,
+    pub plots: Vec<PathBuf>,
+    pub collisions: u32,
+    /// The smallest gap of any run (m; infinite if no car ever had one ahead).
+    pub min_gap_m: f64,
+}
+
+/// Run the grid, then write `results.csv` and the plots into the output folder.
+pub fn sweep_and_report(opts: &SweepOptions) -> Result<SweepReport> {
+    let outcomes = sweep(opts)?;
+    let csv = csv_path(&opts.out_dir);
+    std::fs::write(&csv, results_csv(&opts.axes, &outcomes))
+        .with_context(|| format!("writing {}", csv.display()))?;
+    let plots = crate::figures::sweep::plot_sweep(&opts.axes, &outcomes, &opts.out_dir)
+        .context("plotting the sweep")?;
+    let collisions = outcomes.iter().map(|o| o.metrics.totals.collisions).sum();
+    let min_gap_m = outcomes
+        .iter()
+        .filter_map(|o| o.metrics.totals.min_gap_m)
+        .fold(f64::INFINITY, f64::min);
+    Ok(SweepReport {
+        outcomes,
+        csv,
+        plots,
+        collisions,
+        min_gap_m,
     })
 }
 
@@ -272,7 +297,7 @@ mod tests {
                 values: vec![20.0, 100.0],
             },
         ];
-        let jobs = grid(&axes, 5, &["coop".to_string()]);
+        let jobs = grid(&axes, 5, &[Policy::Coop]);
         assert_eq!(jobs.len(), 3 * 2 * 5);
         assert_eq!(
             jobs[0].settings,
@@ -288,7 +313,7 @@ mod tests {
             index: 0,
             settings: vec![("loss.p".into(), 0.3)],
             seed: 2,
-            policy: "coop".into(),
+            policy: Policy::Coop,
         };
         assert_eq!(
             recording_name("paper", &job),

@@ -21,6 +21,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use crate::experiments::sweep::{Axis, Outcome};
 use crate::inspect::metrics::Totals;
+use shared::policy::Policy;
 
 /// Image size in pixels.
 pub const SIZE: (u32, u32) = (1600, 1000);
@@ -89,7 +90,10 @@ pub fn plot_sweep(axes: &[Axis], outcomes: &[Outcome], dir: &Path) -> Result<Vec
             let path = if table.policies.len() == 1 {
                 dir.join("sweep.png")
             } else {
-                dir.join(format!("sweep-{}.png", file_safe(&table.policies[policy])))
+                dir.join(format!(
+                    "sweep-{}.png",
+                    file_safe(table.policies[policy].name())
+                ))
             };
             draw_png(&path, |root| heat_figure(root, &table, policy, &scales))?;
             written.push(path);
@@ -253,7 +257,7 @@ struct Table {
     /// Per axis, its distinct values ascending.
     values: Vec<Vec<f64>>,
     /// In order of first appearance.
-    policies: Vec<String>,
+    policies: Vec<Policy>,
     seeds: usize,
     rows: Vec<Row>,
 }
@@ -272,7 +276,7 @@ impl Table {
                 v
             })
             .collect();
-        let mut policies: Vec<String> = Vec::new();
+        let mut policies: Vec<Policy> = Vec::new();
         let mut seeds: Vec<u64> = Vec::new();
         let mut rows = Vec::new();
         'outcomes: for o in outcomes {
@@ -294,7 +298,7 @@ impl Table {
             let policy = match policies.iter().position(|p| *p == o.job.policy) {
                 Some(p) => p,
                 None => {
-                    policies.push(o.job.policy.clone());
+                    policies.push(o.job.policy);
                     policies.len() - 1
                 }
             };
@@ -554,7 +558,15 @@ fn line_figure(root: &Area, table: &Table) -> Result<()> {
     let (top, body) = root.split_vertically(HEADER_PX);
     let policies = match table.policies.len() {
         1 => format!("policy {}", table.policies[0]),
-        _ => format!("policies {}", table.policies.join(", ")),
+        _ => format!(
+            "policies {}",
+            table
+                .policies
+                .iter()
+                .map(|p| p.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
     };
     label(
         &top,
@@ -573,7 +585,7 @@ fn line_figure(root: &Area, table: &Table) -> Result<()> {
         .zip(&colours)
         .map(|(name, &c)| {
             let what = if table.seeds == 1 {
-                name.clone()
+                name.to_string()
             } else {
                 format!("{name}: mean over {}", table.seeds_text())
             };
@@ -1116,7 +1128,7 @@ mod tests {
                 .find(|(k, _)| k == key)
                 .map_or(0.0, |(_, v)| *v)
         };
-        let coop = job.policy == "coop";
+        let coop = job.policy == Policy::Coop;
         let risk = get("loss.p") * 2.0 + get("latency.fixed_ms") / 300.0 + get("burst.p");
         let n = |salt: u64| noise(job.index as u64 * 7 + job.seed, salt);
         let k = if coop { 1.0 } else { 0.4 };
@@ -1131,7 +1143,7 @@ mod tests {
         let energy = if coop { 380.0 } else { 455.0 } + 90.0 * risk * k + 25.0 * n(5);
         let crossed = (if coop { 9.0 } else { 7.0 } - 4.0 * risk * k * n(6)).round() as u32;
         let metrics = Metrics {
-            policy: job.policy.clone(),
+            policy: job.policy.to_string(),
             seed: job.seed,
             step_s: 0.01,
             sim_duration_s: 120.0,
@@ -1167,7 +1179,7 @@ mod tests {
     }
 
     fn outcomes(axes: &[Axis], seeds: u64, policies: &[&str]) -> Vec<Outcome> {
-        let policies: Vec<String> = policies.iter().map(|p| p.to_string()).collect();
+        let policies: Vec<Policy> = policies.iter().map(|p| p.parse().unwrap()).collect();
         grid(axes, seeds, &policies).into_iter().map(fake).collect()
     }
 
@@ -1280,13 +1292,13 @@ mod tests {
         let runs = outcomes(&axes, 2, &["ego", "coop"]);
         let t = Table::new(&axes, &runs).unwrap();
         assert_eq!(t.values[0], vec![0.0, 0.1, 0.3]);
-        assert_eq!(t.policies, vec!["ego", "coop"]);
+        assert_eq!(t.policies, vec![Policy::Ego, Policy::Coop]);
         assert_eq!(t.seeds, 2);
         assert_eq!(t.rows.len(), 12);
         let heat = t.heat(1, Metric::Energy);
         let want = mean(
             runs.iter()
-                .filter(|o| o.job.policy == "coop" && o.job.settings[0].1 == 0.1)
+                .filter(|o| o.job.policy == Policy::Coop && o.job.settings[0].1 == 0.1)
                 .map(|o| o.metrics.totals.energy_kj),
         );
         assert_eq!(heat[1][0], want);
@@ -1294,7 +1306,7 @@ mod tests {
         let gaps = t.heat(1, Metric::MinGap);
         let worst = runs
             .iter()
-            .filter(|o| o.job.policy == "coop" && o.job.settings[0].1 == 0.1)
+            .filter(|o| o.job.policy == Policy::Coop && o.job.settings[0].1 == 0.1)
             .filter_map(|o| o.metrics.totals.min_gap_m)
             .reduce(f64::min);
         assert_eq!(gaps[1][0], worst);

@@ -4,12 +4,11 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Result, anyhow};
+use anyhow::Result;
 use serde_json::Value;
-use shared::fleet::Fleet;
 
 use crate::figures::diagram::{self, Diagram, SignalBand, Trajectory};
-use crate::recording::reader::run_metadata;
+use crate::recording::reader::{ReadError, run_fleet, run_metadata};
 
 /// One point per this many sim seconds is plenty for a figure (and keeps SVGs small).
 const SAMPLE_S: f64 = 0.1;
@@ -17,16 +16,14 @@ const SAMPLE_S: f64 = 0.1;
 /// Draw the diagram of `recording` to `<stem>.png` and `<stem>.svg`.
 pub fn time_distance(recording: &Path, stem: &Path, title: &str) -> Result<(PathBuf, PathBuf)> {
     let meta = run_metadata(recording)?;
-    let fleet = Fleet::from_toml_str(
-        meta.get("fleet_toml")
-            .ok_or_else(|| anyhow!("the recording has no fleet metadata"))?,
-        "<recording metadata>",
-    )
-    .map_err(|e| anyhow!("{e}"))?;
+    let fleet = run_fleet(recording)?;
     let step_s: f64 = meta
         .get("step_s")
         .and_then(|s| s.parse().ok())
-        .ok_or_else(|| anyhow!("the recording has no step_s metadata"))?;
+        .ok_or_else(|| ReadError::Content {
+            path: recording.to_path_buf(),
+            why: "the recording has no step_s metadata".into(),
+        })?;
     let every = (SAMPLE_S / step_s).round().max(1.0) as u64;
 
     let mut trajectories: Vec<Trajectory> = fleet

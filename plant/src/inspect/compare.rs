@@ -16,6 +16,20 @@ pub fn change_pct(base: f64, new: f64) -> Option<f64> {
     (base != 0.0).then(|| 100.0 * (new - base) / base)
 }
 
+/// `inspect diff --json`: both runs' metrics and the signed changes from `a` to `b`.
+pub fn diff_json(a: &Metrics, b: &Metrics) -> serde_json::Value {
+    serde_json::json!({
+        "a": a,
+        "b": b,
+        "energy_change_pct": change_pct(a.totals.energy_kj, b.totals.energy_kj),
+        "co2_change_pct": change_pct(a.totals.co2_g, b.totals.co2_g),
+        "throughput_change_pct": change_pct(
+            a.totals.crossed_first_green as f64,
+            b.totals.crossed_first_green as f64
+        ),
+    })
+}
+
 fn fmt_change(c: Option<f64>) -> String {
     c.map_or("-".into(), |c| format!("{c:+.1} %"))
 }

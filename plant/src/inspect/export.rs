@@ -97,8 +97,9 @@ pub fn format_row(sample: &Sample, lane_name: &str, stop_line_m: f64, mode: Opti
 /// Existing files of those names are overwritten; nothing else in `dir` is touched.
 /// Returns the paths written: the CSVs in fleet order, then the JSON.
 pub fn export_csv(recording: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
-    export_streaming(recording, dir)
-        .with_context(|| format!("exporting the recording {}", recording.display()))
+    // Every error below names its file already: the recording's (the reader's) or the
+    // output's.
+    export_streaming(recording, dir).context("exporting the recording")
 }
 
 struct CarOut {

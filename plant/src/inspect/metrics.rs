@@ -167,15 +167,18 @@ pub fn from_file(path: &Path) -> Result<Metrics> {
         Ok(true)
     })?;
     let Some(pass) = pass else {
-        return Err(anyhow!(
-            "{}: the recording has no `{RUN_METADATA}` metadata{}",
-            path.display(),
-            if ending.is_complete() {
-                ""
-            } else {
-                " (it is cut short before it)"
-            }
-        ));
+        return Err(crate::recording::reader::ReadError::Content {
+            path: path.to_path_buf(),
+            why: format!(
+                "the recording has no `{RUN_METADATA}` metadata{}",
+                if ending.is_complete() {
+                    ""
+                } else {
+                    " (it is cut short before it)"
+                }
+            ),
+        }
+        .into());
     };
     let mut m = pass.finish();
     m.recording_warning = ending.warning(path);

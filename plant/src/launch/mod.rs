@@ -14,14 +14,18 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
-use shared::faults::FaultPlan;
-use shared::fleet::Fleet;
 use shared::msg::{
     AirBsm, Bsm, Command, Decision, Map, Mode, ModeReason, PlanEntry, RSU_ID, Spat, Tick,
 };
 use shared::transport::{self, Domain, Role, RunServices, RunSize};
 
 use crate::recording::writer::{Record, Recorder, RunInfo};
+mod options;
+
+pub use options::{
+    BadArgument, HALT_DECEL_MPS2, NodeFailure, RunOptions, Scenario, check_duration, check_step,
+};
+
 use crate::world::{EventKind, PlantEvent, World};
 
 /// How a run ended, for the exit code.
@@ -35,64 +39,28 @@ pub enum Ending {
     NodeFailed,
 }
 
-/// What the plant does when a child process dies during the run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum NodeFailure {
-    /// Record it, stop the run cleanly, finish the recording; exit code 1.
-    #[default]
-    Abort,
-    /// Record it and go on: a dead car's brakes are held until it stands (the plant
-    /// drives it), the others hear its radio fall silent; a dead RSU's SPaT and plans
-    /// stop, and the cars degrade as they do when the RSU is down.
-    Continue,
-}
-
-/// Deceleration the plant holds on a car whose process died (m/s^2; the plant's
-/// bounds on deceleration and jerk apply).
-pub const HALT_DECEL_MPS2: f64 = 3.0;
-
-pub struct RunOptions {
-    pub fleet: Fleet,
-    pub fleet_source: String,
-    /// The channel's fault plan (ideal without `--faults`).
-    pub faults: FaultPlan,
-    pub faults_source: String,
-    pub policy: String,
-    pub seed: u64,
-    pub step_s: f64,
-    pub duration_s: Option<f64>,
-    pub out: PathBuf,
-    pub show_progress: bool,
-    pub on_node_failure: NodeFailure,
-    /// Benchmarks: `record` false runs without a recording; `bare` runs the lockstep
-    /// barrier alone (children answer every tick at once, no physics, no channel).
-    pub record: bool,
-    pub bare: bool,
-    /// Keep the wall time of every tick in `RunResult::tick_wall_s` (benchmarks; 8
-    /// bytes a tick, so off for ordinary runs, whose memory must stay flat).
-    pub time_ticks: bool,
-}
-
-impl RunOptions {
-    /// A normal run of `fleet` recorded to `out`.
-    pub fn new(fleet: Fleet, policy: &str, out: PathBuf) -> Self {
-        Self {
-            fleet,
-            fleet_source: String::new(),
-            faults: FaultPlan::ideal(),
-            faults_source: "ideal channel".into(),
-            policy: policy.into(),
-            seed: 0,
-            step_s: 0.01,
-            duration_s: None,
-            out,
-            show_progress: false,
-            on_node_failure: NodeFailure::Abort,
-            record: true,
-            bare: false,
-            time_ticks: false,
+impl Ending {
+    /// The run did not complete: why, as an error for a caller that stops there.
+    pub fn stopped(self) -> Option<Stopped> {
+        match self {
+            Ending::Complete => None,
+            Ending::Signalled(sig) => Some(Stopped::Signalled(sig)),
+            Ending::NodeFailed => Some(Stopped::NodeFailed),
         }
     }
+}
+
+/// A run stopped before its end: the typed outcome a caller passes up (a sweep stops
+/// its other runs on it; the command line turns it into the exit code).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum Stopped {
+    #[error("stopped by signal {0}; the recording is complete up to there")]
+    Signalled(i32),
+    #[error(
+        "a process of the run died (see the node_failed event); stopped, the recording \
+         is complete up to there"
+    )]
+    NodeFailed,
 }
 
 pub struct RunResult {
@@ -313,7 +281,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     rsu.arg("--slot")
         .arg(size.rsu_slot().to_string())
         .arg("--policy")
-        .arg(&opts.policy);
+        .arg(opts.policy.name());
     children.procs.push((
         "rsu".into(),
         rsu.spawn()
@@ -327,7 +295,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
             .arg("--slot")
             .arg(slot.to_string())
             .arg("--policy")
-            .arg(&opts.policy);
+            .arg(opts.policy.name());
         children.procs.push((
             format!("vehicle {id}"),
             v.spawn()
@@ -348,7 +316,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
             RunInfo {
                 fleet_toml: fleet_toml.clone(),
                 fleet_source: opts.fleet_source.clone(),
-                policy: opts.policy.clone(),
+                policy: opts.policy,
                 seed: opts.seed,
                 step_s,
                 faults_toml: faults_toml.clone(),
@@ -474,10 +442,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
                         }
                         continue;
                     }
-                    let action = match opts.on_node_failure {
-                        NodeFailure::Abort => "abort",
-                        NodeFailure::Continue => "continue",
-                    };
+                    let action = opts.on_node_failure.name();
                     eprintln!("plant: tick {k}: {process} died ({status}); {action}");
                     recorder.record(
                         k,

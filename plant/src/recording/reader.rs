@@ -25,6 +25,29 @@ pub enum ReadError {
     },
     #[error("{path}: not an MCAP recording ({why})")]
     NotMcap { path: PathBuf, why: String },
+    /// MCAP, but not what our recorder writes (no run metadata, a message that does
+    /// not decode): what is wrong, as printable text.
+    #[error("{path}: {why}")]
+    Content { path: PathBuf, why: String },
+}
+
+impl ReadError {
+    /// `e`, met while using the content of the recording at `path`, as a
+    /// [`ReadError::Content`]; unchanged if it is a `ReadError` already (it names its
+    /// file) or an I/O error on the output (a closed pipe: `dump | head`).
+    pub fn content(path: &Path, e: anyhow::Error) -> anyhow::Error {
+        let passes = e
+            .chain()
+            .any(|c| c.is::<ReadError>() || c.is::<std::io::Error>());
+        if passes {
+            return e;
+        }
+        ReadError::Content {
+            path: path.to_path_buf(),
+            why: printable(&format!("{e:#}")),
+        }
+        .into()
+    }
 }
 
 /// How a pass over a recording ended.
@@ -153,23 +176,7 @@ pub fn for_each(
     mut on_item: impl FnMut(Item<'_>) -> anyhow::Result<bool>,
 ) -> anyhow::Result<Ending> {
     for_each_unnamed(path, |item| {
-        on_item(item).map_err(|e| {
-            // A closed output pipe (`dump | head`) keeps its io::Error, which the
-            // caller looks for to end quietly.
-            let closed_pipe = e.chain().any(|c| {
-                c.downcast_ref::<std::io::Error>()
-                    .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
-            });
-            if closed_pipe {
-                return e;
-            }
-            let text = printable(&format!("{e:#}"));
-            if text.contains(&path.display().to_string()) {
-                anyhow::anyhow!(text)
-            } else {
-                anyhow::anyhow!("{}: {text}", path.display())
-            }
-        })
+        on_item(item).map_err(|e| ReadError::content(path, e))
     })
 }
 
@@ -309,7 +316,7 @@ fn for_each_unnamed(
     }
 }
 
-/// The run metadata (`record::RUN_METADATA`) of the recording at `path`: read from
+/// The run metadata (`writer::RUN_METADATA`) of the recording at `path`: read from
 /// the start of the file, where the recorder writes it, so a file cut short has it.
 pub fn run_metadata(path: &Path) -> anyhow::Result<BTreeMap<String, String>> {
     let mut found = None;
@@ -323,27 +330,34 @@ pub fn run_metadata(path: &Path) -> anyhow::Result<BTreeMap<String, String>> {
         Ok(true)
     })?;
     found.ok_or_else(|| {
-        anyhow::anyhow!(
-            "{}: the recording has no `{}` metadata{}",
-            path.display(),
-            crate::recording::writer::RUN_METADATA,
-            if ending.is_complete() {
-                ""
-            } else {
-                " (it is cut short before it)"
-            }
-        )
+        ReadError::Content {
+            path: path.to_path_buf(),
+            why: format!(
+                "the recording has no `{}` metadata{}",
+                crate::recording::writer::RUN_METADATA,
+                if ending.is_complete() {
+                    ""
+                } else {
+                    " (it is cut short before it)"
+                }
+            ),
+        }
+        .into()
     })
 }
 
-/// The fleet a recording was made with (its run metadata), with its step (s).
+/// The fleet a recording was made with (its run metadata).
 pub fn run_fleet(path: &Path) -> anyhow::Result<Fleet> {
     let meta = run_metadata(path)?;
-    let toml = meta.get("fleet_toml").ok_or_else(|| {
-        anyhow::anyhow!("{}: the run metadata lacks `fleet_toml`", path.display())
-    })?;
-    Fleet::from_toml_str(toml, "<recording metadata>")
-        .map_err(|e| anyhow::anyhow!("{}: the fleet in its run metadata: {e}", path.display()))
+    let content = |why: String| ReadError::Content {
+        path: path.to_path_buf(),
+        why,
+    };
+    let toml = meta
+        .get("fleet_toml")
+        .ok_or_else(|| content("the run metadata lacks `fleet_toml`".into()))?;
+    Ok(Fleet::from_toml_str(toml, "<recording metadata>")
+        .map_err(|e| content(format!("the fleet in its run metadata: {e}")))?)
 }
 
 #[cfg(test)]

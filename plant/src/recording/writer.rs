@@ -148,7 +148,7 @@ pub const RUN_METADATA: &str = "run";
 pub struct RunInfo {
     pub fleet_toml: String,
     pub fleet_source: String,
-    pub policy: String,
+    pub policy: shared::policy::Policy,
     pub seed: u64,
     pub step_s: f64,
     pub faults_toml: String,
@@ -396,7 +396,7 @@ fn write_all(
     let mut meta = BTreeMap::new();
     meta.insert("fleet_toml".to_string(), info.fleet_toml.clone());
     meta.insert("fleet_source".to_string(), info.fleet_source.clone());
-    meta.insert("policy".to_string(), info.policy.clone());
+    meta.insert("policy".to_string(), info.policy.name().to_string());
     meta.insert("seed".to_string(), info.seed.to_string());
     meta.insert("step_s".to_string(), info.step_s.to_string());
     meta.insert("faults_toml".to_string(), info.faults_toml.clone());

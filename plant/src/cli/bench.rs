@@ -1,0 +1,40 @@
+//! `plant bench`: the bare barrier against the full emulator (BENCHMARKS.md).
+
+use anyhow::Result;
+use clap::Args;
+use plant::experiments::bench::{BenchOptions, bench as run_bench};
+use plant::launch::BadArgument;
+use shared::policy::Policy;
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Fleet sizes: 16 is the paper fleet, others are generated on 4 lanes.
+    #[arg(long, value_delimiter = ',', default_values_t = vec![16usize, 64, 256])]
+    pub cars: Vec<usize>,
+    #[arg(long, default_value_t = 3)]
+    pub reps: usize,
+    /// Sim time per run (s).
+    #[arg(long, default_value_t = 20.0)]
+    pub sim_s: f64,
+    /// Policy of the full runs: ego or coop.
+    #[arg(long, default_value_t = Policy::Coop)]
+    pub policy: Policy,
+}
+
+pub fn bench(a: BenchArgs) -> Result<()> {
+    if a.cars.is_empty() || a.cars.contains(&0) || a.reps == 0 || a.sim_s <= 0.0 {
+        return Err(BadArgument(
+            "bench: --cars must list sizes > 0, --reps > 0, --sim-s > 0".into(),
+        )
+        .into());
+    }
+    let opts = BenchOptions {
+        cars: a.cars,
+        reps: a.reps,
+        sim_s: a.sim_s,
+        policy: a.policy,
+    };
+    let report = run_bench(&opts, |what| eprintln!("bench: {what}"))?;
+    print!("{report}");
+    Ok(())
+}

@@ -1,0 +1,65 @@
+//! `plant compare`: Ego-EAD against Coop-EAD, the paper's tables side by side.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+use plant::experiments::compare::{CompareOptions, compare as run_both};
+use plant::launch::{self, Scenario};
+
+#[derive(Args, Debug)]
+pub struct CompareArgs {
+    /// Fleet file (TOML). Without it, the paper's fleet.
+    pub fleet: Option<PathBuf>,
+    /// Fault plan (TOML), the same for both runs.
+    #[arg(long)]
+    pub faults: Option<PathBuf>,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Folder for the two recordings and the diagrams.
+    #[arg(long, default_value = "recordings")]
+    pub out_dir: PathBuf,
+    #[arg(long, default_value_t = 0.01)]
+    pub step: f64,
+    /// Also print the comparison as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn compare(a: CompareArgs) -> Result<()> {
+    launch::check_step(a.step)?;
+    let scenario = Scenario::load(a.fleet.as_deref(), a.faults.as_deref())?;
+    let lanes = scenario.fleet.road.lanes.clone();
+    let opts = CompareOptions {
+        scenario,
+        seed: a.seed,
+        step_s: a.step,
+        out_dir: a.out_dir,
+        show_progress: !a.quiet,
+    };
+    let cmp = run_both(
+        &opts,
+        |policy| {
+            if !a.quiet {
+                eprintln!("plant: running {policy} ...");
+            }
+        },
+        |run| {
+            println!(
+                "{}: {}  diagram: {} {}",
+                run.policy,
+                run.recording.display(),
+                run.png.display(),
+                run.svg.display()
+            );
+        },
+    )?;
+    println!();
+    print!("{}", cmp.report(&lanes));
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&cmp)?);
+    }
+    Ok(())
+}

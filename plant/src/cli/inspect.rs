@@ -1,0 +1,196 @@
+//! `plant inspect`: the offline tools, each on a recording.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Result;
+use clap::Subcommand;
+use plant::inspect::{compare, dump, export, metrics, summary};
+use plant::launch::BadArgument;
+use plant::recording::reader::ReadError;
+
+#[derive(Subcommand, Debug)]
+pub enum Inspect {
+    /// What a recording is and holds: run identity, sim time, per-topic counts, rates
+    /// and time ranges, channel totals, events. From the MCAP summary section when the
+    /// file is complete.
+    Summary {
+        file: PathBuf,
+        /// One JSON object instead of the text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The messages as JSON lines in log-time order (streaming, bounded memory).
+    Dump {
+        file: PathBuf,
+        /// Only topics matching this glob (`*`, `?`); repeatable.
+        #[arg(long = "topic")]
+        topics: Vec<String>,
+        /// Only messages about this car (its topics; plan entries, events and channel
+        /// decisions naming it).
+        #[arg(long)]
+        car: Option<u32>,
+        /// From this sim time (s).
+        #[arg(long)]
+        from: Option<f64>,
+        /// Up to this sim time (s).
+        #[arg(long)]
+        to: Option<f64>,
+    },
+    /// Two recordings' metrics side by side, with signed changes from A to B.
+    Diff {
+        a: PathBuf,
+        b: PathBuf,
+        /// Both metrics and the changes as one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Metrics computed from the recording alone.
+    Metrics {
+        file: PathBuf,
+        /// One JSON object instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Per-car trajectories as CSV (time, lane, distance to the stop line, speed,
+    /// acceleration, controller mode), plus our per-trip fuel and CO2 as JSON.
+    Export {
+        file: PathBuf,
+        /// Folder to write `car_<id>.csv` and `emissions.json` into.
+        #[arg(long)]
+        csv: PathBuf,
+    },
+    /// The time-distance diagram (Fig. 9/10 style) of a recording, as PNG and SVG.
+    Plot {
+        file: PathBuf,
+        /// Output path without extension (default: the recording's, next to it).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+pub fn inspect(what: Inspect) -> Result<()> {
+    match what {
+        Inspect::Summary { file, json } => summarize(existing(&file)?, json),
+        Inspect::Dump {
+            file,
+            topics,
+            car,
+            from,
+            to,
+        } => dump_messages(
+            existing(&file)?,
+            &dump::Filter {
+                topics,
+                car,
+                from_s: from,
+                to_s: to,
+            },
+        ),
+        Inspect::Diff { a, b, json } => diff(existing(&a)?, existing(&b)?, json),
+        Inspect::Metrics { file, json } => show_metrics(existing(&file)?, json),
+        Inspect::Export { file, csv } => {
+            for p in export::export_csv(existing(&file)?, &csv)? {
+                println!("{}", p.display());
+            }
+            Ok(())
+        }
+        Inspect::Plot { file, out } => plot(existing(&file)?, out),
+    }
+}
+
+/// The recording the user named, if it is a file.
+fn existing(file: &Path) -> Result<&Path, BadArgument> {
+    if file.is_file() {
+        Ok(file)
+    } else {
+        Err(BadArgument(format!(
+            "{}: no such recording",
+            file.display()
+        )))
+    }
+}
+
+fn summarize(file: &Path, json: bool) -> Result<()> {
+    let s = summary::summarize(file)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&s)?);
+        if let Some(w) = &s.warning {
+            eprintln!("{w}");
+        }
+    } else {
+        print!("{}", summary::render(&s));
+    }
+    Ok(())
+}
+
+fn dump_messages(file: &Path, filter: &dump::Filter) -> Result<()> {
+    if let (Some(a), Some(b)) = (filter.from_s, filter.to_s)
+        && a > b
+    {
+        return Err(BadArgument(format!("--from {a} is after --to {b}")).into());
+    }
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::with_capacity(1 << 16, stdout.lock());
+    let stats = dump::dump(file, filter, &mut out)?;
+    if let Some(w) = stats.ending.warning(file) {
+        eprintln!("{w}");
+    }
+    if stats.late > 0 {
+        eprintln!(
+            "warning: {} messages were more than {} ms out of log-time order",
+            stats.late,
+            dump::REORDER_NS / 1_000_000
+        );
+    }
+    Ok(())
+}
+
+fn diff(a: &Path, b: &Path, json: bool) -> Result<()> {
+    let (ma, mb) = (metrics::from_file(a)?, metrics::from_file(b)?);
+    for w in [&ma.recording_warning, &mb.recording_warning]
+        .into_iter()
+        .flatten()
+    {
+        eprintln!("{w}");
+    }
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&compare::diff_json(&ma, &mb))?
+        );
+    } else {
+        println!("A: {} ({}, seed {})", a.display(), ma.policy, ma.seed);
+        println!("B: {} ({}, seed {})\n", b.display(), mb.policy, mb.seed);
+        print!("{}", compare::side_by_side(&ma, &mb, "A", "B"));
+    }
+    Ok(())
+}
+
+fn show_metrics(file: &Path, json: bool) -> Result<()> {
+    let m = metrics::from_file(file)?;
+    if let Some(w) = &m.recording_warning {
+        eprintln!("{w}");
+    }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&m)?);
+    } else {
+        print!("{}", metrics::table(&m));
+    }
+    Ok(())
+}
+
+fn plot(file: &Path, out: Option<PathBuf>) -> Result<()> {
+    let stem = out.unwrap_or_else(|| file.with_extension(""));
+    let title = format!("{}", file.display());
+    // A reader's error names the file; a drawing error is told which recording.
+    let (png, svg) =
+        plant::figures::time_distance::time_distance(file, &stem, &title).map_err(|e| {
+            if e.chain().any(|c| c.is::<ReadError>()) {
+                e
+            } else {
+                e.context(file.display().to_string())
+            }
+        })?;
+    println!("{}\n{}", png.display(), svg.display());
+    Ok(())
+}

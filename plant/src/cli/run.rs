@@ -1,0 +1,75 @@
+//! `plant run`: one scenario, recorded, and its metrics table.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use clap::{Args, ValueEnum};
+use plant::launch::{self, NodeFailure, RunOptions, Scenario};
+use shared::policy::Policy;
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// Fleet file (TOML). Without it, the paper's fleet (fleets/paper.toml) is used.
+    pub fleet: Option<PathBuf>,
+    /// ego (Ego-EAD) or coop (Coop-EAD).
+    #[arg(long, default_value_t = Policy::Coop)]
+    pub policy: Policy,
+    /// Fault plan (TOML): DSRC range, latency, loss, scheduled faults.
+    #[arg(long)]
+    pub faults: Option<PathBuf>,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Recording to write (default: recordings/<fleet>-<policy>-seed<N>.mcap).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Plant step in seconds: it must divide the 0.1 s BSM/SPaT period.
+    #[arg(long, default_value_t = 0.01)]
+    pub step: f64,
+    /// Stop after this much sim time even if some trip has not ended.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Print nothing while running (no progress bar).
+    #[arg(long)]
+    pub quiet: bool,
+    /// When a car or the RSU process dies: stop the run (exit 1, recording
+    /// finished), or go on with the dead car braked to a stop and its radio silent.
+    #[arg(long, value_enum, default_value_t = OnNodeFailure::Abort)]
+    pub on_node_failure: OnNodeFailure,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OnNodeFailure {
+    Abort,
+    Continue,
+}
+
+pub fn run(a: RunArgs) -> Result<()> {
+    launch::check_step(a.step)?;
+    launch::check_duration(a.duration)?;
+    let scenario = Scenario::load(a.fleet.as_deref(), a.faults.as_deref())?;
+    let out = a.out.unwrap_or_else(|| {
+        Path::new("recordings").join(format!(
+            "{}-{}-seed{}.mcap",
+            scenario.stem, a.policy, a.seed
+        ))
+    });
+    let mut opts = RunOptions::of_scenario(&scenario, a.policy, out);
+    opts.seed = a.seed;
+    opts.step_s = a.step;
+    opts.duration_s = a.duration;
+    opts.show_progress = !a.quiet;
+    opts.on_node_failure = match a.on_node_failure {
+        OnNodeFailure::Abort => NodeFailure::Abort,
+        OnNodeFailure::Continue => NodeFailure::Continue,
+    };
+    let r = launch::run(opts)?;
+    let m =
+        plant::inspect::metrics::from_file(&r.recording).context("computing the run's metrics")?;
+    print!("{}", plant::inspect::metrics::table(&m));
+    println!("recording: {}", r.recording.display());
+    println!("processes: {}", r.manifest.display());
+    match r.ending.stopped() {
+        None => Ok(()),
+        Some(stopped) => Err(stopped.into()),
+    }
+}

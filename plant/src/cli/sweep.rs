@@ -1,0 +1,88 @@
+//! `plant sweep`: a grid of fault-plan settings x seeds x policies.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::{Args, ValueEnum};
+use plant::experiments::sweep::{Axis, SweepOptions, sweep_and_report};
+use plant::launch::{self, BadArgument, Scenario};
+use shared::policy::Policy;
+
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    /// Fleet file (TOML). Without it, the paper's fleet.
+    pub fleet: Option<PathBuf>,
+    /// Fault plan (TOML) the settings are varied on.
+    #[arg(long)]
+    pub faults: Option<PathBuf>,
+    /// KEY=V1,V2,...: a fault-plan setting and its values (repeatable: a grid).
+    #[arg(long, required = true)]
+    pub vary: Vec<String>,
+    /// Seeds 0..K for every setting.
+    #[arg(long, default_value_t = 1)]
+    pub seeds: u64,
+    /// Which policies to run (both: two runs per setting and seed).
+    #[arg(long, value_enum, default_value_t = SweepPolicy::Coop)]
+    pub policy: SweepPolicy,
+    /// Folder for the recordings, results.csv and the plots.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 0.01)]
+    pub step: f64,
+    /// Runs at once (default: the number of cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SweepPolicy {
+    Ego,
+    Coop,
+    Both,
+}
+
+pub fn sweep(a: SweepArgs) -> Result<()> {
+    launch::check_step(a.step)?;
+    if a.seeds == 0 {
+        return Err(BadArgument("--seeds must be at least 1".into()).into());
+    }
+    let scenario = Scenario::load(a.fleet.as_deref(), a.faults.as_deref())?;
+    let axes = a
+        .vary
+        .iter()
+        .map(|v| Axis::parse(v, &scenario.faults))
+        .collect::<Result<Vec<_>, _>>()?;
+    let policies = match a.policy {
+        SweepPolicy::Ego => vec![Policy::Ego],
+        SweepPolicy::Coop => vec![Policy::Coop],
+        SweepPolicy::Both => Policy::ALL.to_vec(),
+    };
+    let workers = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let report = sweep_and_report(&SweepOptions {
+        scenario,
+        axes,
+        seeds: a.seeds,
+        policies,
+        step_s: a.step,
+        out_dir: a.out,
+        workers,
+        show_progress: !a.quiet,
+    })?;
+    println!(
+        "{} runs; results: {}",
+        report.outcomes.len(),
+        report.csv.display()
+    );
+    for p in &report.plots {
+        println!("plot: {}", p.display());
+    }
+    println!(
+        "collisions over all runs: {}, smallest gap: {:.2} m",
+        report.collisions, report.min_gap_m
+    );
+    Ok(())
+}

@@ -1,0 +1,188 @@
+//! What a run is asked to do: the scenario (fleet and fault plan, with where each came
+//! from), the policy, the seed, the step and the run's switches, each checked before
+//! any process starts.
+
+use std::path::{Path, PathBuf};
+
+use shared::faults::FaultPlan;
+use shared::fleet::Fleet;
+use shared::input::InputError;
+use shared::policy::Policy;
+
+/// A command-line value that is wrong (`--step 0.03`, `--seeds 0`): the user's input,
+/// like an invalid fleet file.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct BadArgument(pub String);
+
+/// What the plant does when a child process dies during the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum NodeFailure {
+    /// Record it, stop the run cleanly, finish the recording; exit code 1.
+    #[default]
+    Abort,
+    /// Record it and go on: a dead car's brakes are held until it stands (the plant
+    /// drives it), the others hear its radio fall silent; a dead RSU's SPaT and plans
+    /// stop, and the cars degrade as they do when the RSU is down.
+    Continue,
+}
+
+impl NodeFailure {
+    /// Its name in the `node_failed` event.
+    pub fn name(self) -> &'static str {
+        match self {
+            NodeFailure::Abort => "abort",
+            NodeFailure::Continue => "continue",
+        }
+    }
+}
+
+/// The fleet and the fault plan of a run, validated, with where each came from and
+/// the stem for output names.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub fleet: Fleet,
+    /// The fleet file as the user named it, or "built-in paper fleet".
+    pub fleet_source: String,
+    /// Output names start with it: the fleet file's stem, or `paper`.
+    pub stem: String,
+    /// The channel's fault plan (ideal without a file).
+    pub faults: FaultPlan,
+    pub faults_source: String,
+}
+
+impl Scenario {
+    /// The paper's fleet on the ideal channel.
+    pub fn paper() -> Self {
+        Self::of_fleet(Fleet::paper(), "built-in paper fleet", "paper")
+    }
+
+    /// `fleet` on the ideal channel.
+    pub fn of_fleet(fleet: Fleet, source: &str, stem: &str) -> Self {
+        Self {
+            fleet,
+            fleet_source: source.into(),
+            stem: stem.into(),
+            faults: FaultPlan::ideal(),
+            faults_source: "ideal channel".into(),
+        }
+    }
+
+    /// Read and check the fleet file (the paper's fleet without one) and the fault
+    /// plan (the ideal channel without one), the plan against the fleet's cars.
+    pub fn load(fleet: Option<&Path>, faults: Option<&Path>) -> Result<Self, InputError> {
+        let mut s = match fleet {
+            Some(p) => Self::of_fleet(
+                Fleet::from_file(p)?,
+                &p.display().to_string(),
+                &p.file_stem()
+                    .map_or_else(|| "fleet".into(), |s| s.to_string_lossy()),
+            ),
+            None => Self::paper(),
+        };
+        if let Some(p) = faults {
+            let plan = FaultPlan::from_file(p)?;
+            let ids: Vec<u32> = s.fleet.cars.iter().map(|c| c.id).collect();
+            plan.check_cars(&ids, &p.display().to_string())?;
+            s.faults = plan;
+            s.faults_source = p.display().to_string();
+        }
+        Ok(s)
+    }
+}
+
+/// The plant step must divide the 0.1 s BSM/SPaT period (everyone sends on the same
+/// ticks) and be no longer.
+pub fn check_step(step_s: f64) -> Result<(), BadArgument> {
+    if !(step_s.is_finite() && step_s > 0.0 && step_s <= 0.1) {
+        return Err(BadArgument(format!(
+            "--step {step_s}: must be in (0, 0.1] seconds"
+        )));
+    }
+    let per_period = 0.1 / step_s;
+    if (per_period - per_period.round()).abs() > 1e-6 {
+        return Err(BadArgument(format!(
+            "--step {step_s}: must divide the 0.1 s BSM/SPaT period (e.g. 0.01, 0.02, 0.05)"
+        )));
+    }
+    Ok(())
+}
+
+/// A run's duration, if given, is a positive number of seconds.
+pub fn check_duration(duration_s: Option<f64>) -> Result<(), BadArgument> {
+    match duration_s {
+        Some(d) if !(d.is_finite() && d > 0.0) => Err(BadArgument(format!(
+            "--duration {d}: must be a positive number of seconds"
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// Deceleration the plant holds on a car whose process died (m/s^2; the plant's
+/// bounds on deceleration and jerk apply).
+pub const HALT_DECEL_MPS2: f64 = 3.0;
+
+/// Everything `launch::run` needs.
+pub struct RunOptions {
+    pub fleet: Fleet,
+    pub fleet_source: String,
+    /// The channel's fault plan (ideal without `--faults`).
+    pub faults: FaultPlan,
+    pub faults_source: String,
+    pub policy: Policy,
+    pub seed: u64,
+    pub step_s: f64,
+    pub duration_s: Option<f64>,
+    pub out: PathBuf,
+    pub show_progress: bool,
+    pub on_node_failure: NodeFailure,
+    /// Benchmarks: `record` false runs without a recording; `bare` runs the lockstep
+    /// barrier alone (children answer every tick at once, no physics, no channel).
+    pub record: bool,
+    pub bare: bool,
+    /// Keep the wall time of every tick in `RunResult::tick_wall_s` (benchmarks; 8
+    /// bytes a tick, so off for ordinary runs, whose memory must stay flat).
+    pub time_ticks: bool,
+}
+
+impl RunOptions {
+    /// A normal run of `fleet` on the ideal channel, recorded to `out`.
+    pub fn new(fleet: Fleet, policy: Policy, out: PathBuf) -> Self {
+        Self::of_scenario(&Scenario::of_fleet(fleet, "", ""), policy, out)
+    }
+
+    /// A normal run of `scenario` recorded to `out` (seed 0, the 10 ms step, no
+    /// duration limit, no progress bar; set the fields to change them).
+    pub fn of_scenario(scenario: &Scenario, policy: Policy, out: PathBuf) -> Self {
+        Self {
+            fleet: scenario.fleet.clone(),
+            fleet_source: scenario.fleet_source.clone(),
+            faults: scenario.faults.clone(),
+            faults_source: scenario.faults_source.clone(),
+            policy,
+            seed: 0,
+            step_s: 0.01,
+            duration_s: None,
+            out,
+            show_progress: false,
+            on_node_failure: NodeFailure::Abort,
+            record: true,
+            bare: false,
+            time_ticks: false,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn step_must_divide_the_bsm_period() {
+        assert!(check_step(0.01).is_ok());
+        assert!(check_step(0.05).is_ok());
+        assert!(check_step(0.03).is_err());
+        assert!(check_step(0.0).is_err());
+        assert!(check_step(f64::NAN).is_err());
+    }
+}
