@@ -51,6 +51,10 @@ pub type Sub<T, H = ()> = Subscriber<ipc::Service, T, H>;
 /// A broadcast service: the payload travels with the radio's [`TxMeta`] header.
 pub type Air<T> = PubSubFactory<ipc::Service, T, TxMeta>;
 pub type IpcNode = Node<ipc::Service>;
+/// An event port that wakes (a tick's `tick`, a child's `done`).
+pub type Wake = Notifier<ipc::Service>;
+/// An event port that waits to be woken.
+pub type WakeListener = Listener<ipc::Service>;
 pub use iceoryx2::prelude::EventId;
 
 /// Where the shared-memory files of every run live.

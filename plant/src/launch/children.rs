@@ -1,0 +1,204 @@
+//! The run's child processes: the RSU and one vehicle per car, spawned in their own
+//! process groups, watched while the run lasts, and reaped at its end.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command as Proc, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow, bail};
+use shared::policy::Policy;
+
+/// What every child is told on its command line.
+pub struct ChildArgs<'a> {
+    pub run_id: &'a str,
+    pub fleet_path: &'a Path,
+    pub faults_path: &'a Path,
+    pub step_s: f64,
+    pub seed: u64,
+    pub policy: Policy,
+    pub bare: bool,
+}
+
+/// One child process and the lockstep slot it answers for.
+struct ChildProc {
+    name: String,
+    slot: usize,
+    child: Child,
+    /// Seen exited and reaped.
+    exited: bool,
+}
+
+/// A child that exited while the run expected it to answer: its slot, its name and
+/// its exit status.
+pub struct Death {
+    pub slot: usize,
+    pub process: String,
+    pub status: String,
+}
+
+/// The children, in the order they were spawned: the RSU, then the vehicles.
+pub struct Children {
+    procs: Vec<ChildProc>,
+    /// Slot -> index in `procs`.
+    by_slot: Vec<usize>,
+}
+
+impl Children {
+    /// Spawn the RSU (slot `rsu_slot`) and one vehicle per id (slot = its index).
+    pub fn spawn(args: &ChildArgs<'_>, ids: &[u32], rsu_slot: usize) -> Result<Self> {
+        let rsu_bin = sibling_binary("rsu")?;
+        let vehicle_bin = sibling_binary("vehicle")?;
+        let mut children = Children {
+            procs: Vec::with_capacity(ids.len() + 1),
+            by_slot: vec![usize::MAX; ids.len().max(rsu_slot) + 1],
+        };
+        let mut rsu = child_command(&rsu_bin, args);
+        rsu.arg("--slot")
+            .arg(rsu_slot.to_string())
+            .arg("--policy")
+            .arg(args.policy.name());
+        children.push("rsu".into(), rsu_slot, &mut rsu, &rsu_bin)?;
+        for (slot, id) in ids.iter().enumerate() {
+            let mut v = child_command(&vehicle_bin, args);
+            v.arg("--id")
+                .arg(id.to_string())
+                .arg("--slot")
+                .arg(slot.to_string())
+                .arg("--policy")
+                .arg(args.policy.name());
+            children.push(format!("vehicle {id}"), slot, &mut v, &vehicle_bin)?;
+        }
+        Ok(children)
+    }
+
+    fn push(&mut self, name: String, slot: usize, cmd: &mut Proc, bin: &Path) -> Result<()> {
+        let child = cmd
+            .spawn()
+            .with_context(|| format!("starting {}", bin.display()))?;
+        self.by_slot[slot] = self.procs.len();
+        self.procs.push(ChildProc {
+            name,
+            slot,
+            child,
+            exited: false,
+        });
+        Ok(())
+    }
+
+    /// Children that have exited since the last look, in spawn order.
+    pub fn newly_dead(&mut self) -> Vec<Death> {
+        let mut out = Vec::new();
+        for p in self.procs.iter_mut().filter(|p| !p.exited) {
+            if let Ok(Some(status)) = p.child.try_wait() {
+                p.exited = true;
+                out.push(Death {
+                    slot: p.slot,
+                    process: p.name.clone(),
+                    status: status.to_string(),
+                });
+            }
+        }
+        out
+    }
+
+    /// Whether the process of `slot` was seen exited (and reaped).
+    pub fn reaped(&self, slot: usize) -> bool {
+        self.procs.get(self.by_slot[slot]).is_some_and(|p| p.exited)
+    }
+
+    /// Reap the process of `slot` if it has exited.
+    pub fn try_reap(&mut self, slot: usize) {
+        if let Some(p) = self.procs.get_mut(self.by_slot[slot]).filter(|p| !p.exited) {
+            p.exited = matches!(p.child.try_wait(), Ok(Some(_)));
+        }
+    }
+
+    /// Start-up: every child still running, or which one is not.
+    pub fn check_alive(&mut self) -> Result<(), String> {
+        for p in &mut self.procs {
+            if let Ok(Some(status)) = p.child.try_wait() {
+                return Err(format!("{} exited early ({status})", p.name));
+            }
+        }
+        Ok(())
+    }
+
+    /// Wait up to `grace` for every child to exit by itself, then kill the rest.
+    pub fn reap(&mut self, grace: Duration) {
+        let start = Instant::now();
+        for p in &mut self.procs {
+            loop {
+                match p.child.try_wait() {
+                    Ok(Some(_)) | Err(_) => break,
+                    Ok(None) if start.elapsed() < grace => {
+                        std::thread::sleep(Duration::from_millis(5))
+                    }
+                    Ok(None) => {
+                        let _ = p.child.kill();
+                        let _: std::io::Result<ExitStatus> = p.child.wait();
+                        break;
+                    }
+                }
+            }
+        }
+    }
+
+    /// (name, pid) of every child, in spawn order.
+    pub fn pids(&self) -> Vec<(String, u32)> {
+        self.procs
+            .iter()
+            .map(|p| (p.name.clone(), p.child.id()))
+            .collect()
+    }
+}
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        self.reap(Duration::from_millis(0));
+    }
+}
+
+fn child_command(bin: &Path, a: &ChildArgs<'_>) -> Proc {
+    let mut p = Proc::new(bin);
+    p.arg("--run-id")
+        .arg(a.run_id)
+        .arg("--fleet")
+        .arg(a.fleet_path)
+        .arg("--step")
+        .arg(a.step_s.to_string())
+        .arg("--seed")
+        .arg(a.seed.to_string())
+        .arg("--faults")
+        .arg(a.faults_path)
+        .stdin(Stdio::null());
+    if a.bare {
+        p.arg("--bare");
+    }
+    // Own process group: a Ctrl-C in the terminal reaches the plant alone, which then
+    // stops its children cleanly.
+    std::os::unix::process::CommandExt::process_group(&mut p, 0);
+    p
+}
+
+/// Both child binaries are where the plant expects them (before anything is started).
+pub fn check_binaries() -> Result<()> {
+    sibling_binary("rsu")?;
+    sibling_binary("vehicle")?;
+    Ok(())
+}
+
+fn sibling_binary(name: &str) -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("locating the plant executable")?;
+    let dir = exe
+        .parent()
+        .ok_or_else(|| anyhow!("the plant executable has no folder"))?;
+    let path = dir.join(name);
+    if !path.is_file() {
+        bail!(
+            "the `{name}` binary is missing next to plant ({}); build all three with \
+             `cargo build --release` (the README's run command does)",
+            path.display()
+        );
+    }
+    Ok(path)
+}

@@ -1,0 +1,623 @@
+//! The plant's side of the lockstep: one [`Lockstep::tick`] is
+//! [`publish_sensing`](Lockstep::publish_sensing), [`publish_tick`](Lockstep::publish_tick),
+//! [`await_done`](Lockstep::await_done), [`collect`](Lockstep::collect),
+//! [`record`](Lockstep::record) and [`step`](Lockstep::step), in that order.
+//!
+//! Architecture invariant: nothing a tick records depends on the order in which the
+//! children answered. Everything read from shared memory is put in an order of our
+//! own (car slot, receiver id, every field a receiver reads) before it is relayed or
+//! recorded.
+//!
+//! Architecture invariant: after the warm-up nothing here allocates: every buffer is
+//! sized from the fleet when the lockstep is made (`tests/tests/alloc_run.rs`).
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Result, bail};
+use shared::msg::{
+    AirBsm, Bsm, Command, Decision, Map, Mode, ModeReason, PlanEntry, RSU_ID, Sensed, Spat, Tick,
+    TxMeta,
+};
+use shared::transport::{self, Pub, RunServices, Sub, Wake, WakeListener};
+
+use super::children::Children;
+use super::{HALT_DECEL_MPS2, NodeFailure};
+use crate::recording::writer::{Record, Recorder};
+use crate::world::{EventKind, PlantEvent, World};
+
+/// How long the plant waits for a tick's done before it checks its children.
+const DONE_POLL: Duration = Duration::from_millis(100);
+
+/// A child that has not answered for this long while alive is a failure.
+const DONE_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// Where a car is in its trip, as the lockstep sees it. The RSU's slot is always
+/// `OnRoad`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Trip {
+    OnRoad,
+    /// Its sensing says the trip is over: it answers this tick, then its process
+    /// exits.
+    Leaving,
+    /// Gone from the scenario: no sensing, no wake-up, nothing recorded; it costs
+    /// nothing more.
+    Left,
+}
+
+/// Who answers for a slot each tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Answerer {
+    /// Its own process.
+    Process,
+    /// Its process died and the run goes on (`NodeFailure::Continue`): the plant
+    /// holds a car's brakes; a dead RSU sends nothing more.
+    Plant,
+}
+
+/// One slot of the lockstep: vehicle slots `0..n` (in fleet order), then the RSU's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SlotState {
+    pub trip: Trip,
+    pub answerer: Answerer,
+}
+
+impl SlotState {
+    const START: SlotState = SlotState {
+        trip: Trip::OnRoad,
+        answerer: Answerer::Process,
+    };
+
+    /// Its process is expected to say done with this tick.
+    fn awaited(self) -> bool {
+        self.answerer == Answerer::Process && self.trip != Trip::Left
+    }
+
+    /// Its process may exit by design (its trip ends).
+    fn may_exit(self) -> bool {
+        self.trip != Trip::OnRoad
+    }
+}
+
+/// The plant's ports, opened on the run's services.
+pub struct PlantPorts {
+    tick: Pub<Tick>,
+    tick_wake: Wake,
+    done: WakeListener,
+    /// Indexed by vehicle slot.
+    sensed: Vec<Pub<Sensed>>,
+    bsm: Sub<Bsm, TxMeta>,
+    air: Pub<[AirBsm]>,
+    spat: Sub<Spat, TxMeta>,
+    map: Sub<Map, TxMeta>,
+    cmd: Sub<Command>,
+    plan: Sub<PlanEntry, TxMeta>,
+    decisions: Sub<[Decision]>,
+}
+
+impl PlantPorts {
+    pub fn open(services: &RunServices) -> Result<Self> {
+        let size = services.size;
+        Ok(Self {
+            tick: transport::publisher(&services.tick, "tick")?,
+            tick_wake: transport::notifier(&services.tick_event, "tick", 0)?,
+            done: transport::listener(&services.done_event, "done")?,
+            sensed: services
+                .sensed
+                .iter()
+                .zip(&services.vehicle_ids)
+                .map(|(f, id)| transport::publisher(f, &transport::sensed_service_name(*id)))
+                .collect::<Result<Vec<_>, _>>()?,
+            bsm: transport::subscriber(&services.bsm, "bsm")?,
+            air: transport::slice_publisher(&services.air, "air", size.air_len())?,
+            spat: transport::subscriber(&services.spat, "spat")?,
+            map: transport::subscriber(&services.map, "map")?,
+            cmd: transport::subscriber(&services.cmd, "cmd")?,
+            plan: transport::subscriber_deep(&services.plan, "plan", size.plan_depth())?,
+            decisions: transport::slice_subscriber(&services.decisions, "decisions")?,
+        })
+    }
+
+    /// The stop tick: every child leaves its loop and exits by itself.
+    pub fn send_stop(&self, k: u64, step_s: f64) {
+        let stop = Tick {
+            k,
+            t_s: k as f64 * step_s,
+            stop: 1,
+            _pad: [0; 7],
+        };
+        let _ = transport::send(&self.tick, stop, "tick");
+        let _ = transport::notify(&self.tick_wake, "tick");
+    }
+}
+
+/// What one tick came to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flow {
+    Next,
+    /// A child died and the run stops (`NodeFailure::Abort`).
+    NodeFailed,
+    /// SIGINT or SIGTERM: its number.
+    Signalled(i32),
+}
+
+/// How the wait for a tick's done ended.
+enum Barrier {
+    Answered,
+    Aborted,
+    Signalled,
+}
+
+/// What the lockstep reads from shared memory in one tick, in buffers sized once.
+struct TickBuffers {
+    cmds: Vec<Command>,
+    /// Per vehicle slot: a command for this tick came in (or none is due).
+    cmd_in: Vec<bool>,
+    sensed: Vec<Sensed>,
+    /// (vehicle slot, BSM) of the tick's BSMs.
+    bsms: Vec<(usize, Bsm)>,
+    /// What the plant relays to every receiver: all that was sent, a corrupt BSM with
+    /// an id no car has included.
+    air: Vec<AirBsm>,
+    spats: Vec<Spat>,
+    maps: Vec<Map>,
+    plans: Vec<PlanEntry>,
+    decisions: Vec<Decision>,
+    /// Per receiver's sample of the tick: (receiver, start in `decisions`, length).
+    decided_by: Vec<(u32, usize, usize)>,
+    events: Vec<PlantEvent>,
+    /// (mode, reason) of each car's last command, for the mode-change events.
+    last_mode: Vec<Option<(Mode, ModeReason)>>,
+}
+
+impl TickBuffers {
+    fn new(services: &RunServices) -> Self {
+        let size = services.size;
+        let n = size.vehicles;
+        let slots = n + 1;
+        Self {
+            cmds: vec![Command::default(); n],
+            cmd_in: vec![false; n],
+            sensed: vec![Sensed::default(); n],
+            bsms: Vec::with_capacity(n * 2),
+            air: Vec::with_capacity(size.air_len()),
+            spats: Vec::with_capacity(2),
+            maps: Vec::with_capacity(2),
+            plans: Vec::with_capacity(size.plan_depth()),
+            decisions: Vec::with_capacity(slots * size.decisions_per_tick()),
+            decided_by: Vec::with_capacity(2 * slots),
+            events: Vec::with_capacity(64),
+            last_mode: vec![None; n],
+        }
+    }
+}
+
+/// The running lockstep of one run.
+pub struct Lockstep {
+    ports: PlantPorts,
+    pub world: World,
+    pub recorder: Recorder,
+    pub children: Children,
+    slots: Vec<SlotState>,
+    /// Per slot: said done with the tick being waited for.
+    answered: Vec<bool>,
+    ids: Vec<u32>,
+    /// Car id -> slot by binary search: a linear scan per command and per BSM is
+    /// quadratic in the fleet.
+    by_id: Vec<(u32, usize)>,
+    buf: TickBuffers,
+    bsm_period: u64,
+    on_node_failure: NodeFailure,
+    bare: bool,
+    signal: Arc<AtomicUsize>,
+    /// When a car's process exits, iceoryx2 in the plant updates the connections of
+    /// the services it used (allocating) at their next use; the BSM services are used
+    /// once a BSM period. Those ticks are per-event work, like a replan in the RSU.
+    excused_until_k: u64,
+}
+
+/// What the lockstep is made of.
+pub struct LockstepParts {
+    pub services: RunServices,
+    /// Opened before the children start: the start-up barrier waits for them too.
+    pub ports: PlantPorts,
+    pub world: World,
+    pub recorder: Recorder,
+    pub children: Children,
+    pub step_s: f64,
+    pub on_node_failure: NodeFailure,
+    pub bare: bool,
+    pub signal: Arc<AtomicUsize>,
+}
+
+impl Lockstep {
+    /// The lockstep over `parts.services` (which it keeps the ports of).
+    pub fn build(parts: LockstepParts) -> (Self, RunServices) {
+        let LockstepParts {
+            services,
+            ports,
+            world,
+            recorder,
+            children,
+            step_s,
+            on_node_failure,
+            bare,
+            signal,
+        } = parts;
+        let ids = services.vehicle_ids.clone();
+        let mut by_id: Vec<(u32, usize)> = ids.iter().copied().zip(0..).collect();
+        by_id.sort_unstable();
+        let slots = ids.len() + 1;
+        let lockstep = Self {
+            ports,
+            world,
+            recorder,
+            children,
+            slots: vec![SlotState::START; slots],
+            answered: vec![false; slots],
+            ids,
+            by_id,
+            buf: TickBuffers::new(&services),
+            bsm_period: shared::msg::bsm_period_ticks(step_s),
+            on_node_failure,
+            bare,
+            signal,
+            excused_until_k: 0,
+        };
+        (lockstep, services)
+    }
+
+    pub fn ports(&self) -> &PlantPorts {
+        &self.ports
+    }
+
+    fn rsu_slot(&self) -> usize {
+        self.ids.len()
+    }
+
+    fn signalled(&self) -> usize {
+        self.signal.load(Ordering::Relaxed)
+    }
+
+    /// Tick `k`, from sensing to the world's step.
+    pub fn tick(&mut self, k: u64) -> Result<Flow> {
+        if !self.bare {
+            self.publish_sensing(k)?;
+        }
+        self.publish_tick(k)?;
+        if let Barrier::Aborted = self.await_done(k)? {
+            return Ok(Flow::NodeFailed);
+        }
+        let sig = self.signalled();
+        if sig != 0 {
+            return Ok(Flow::Signalled(sig as i32));
+        }
+        if self.bare {
+            return Ok(Flow::Next);
+        }
+        self.collect(k)?;
+        self.record(k);
+        self.step(k);
+        Ok(Flow::Next)
+    }
+
+    /// Every car still in the scenario gets its sensing for tick `k`.
+    fn publish_sensing(&mut self, k: u64) -> Result<()> {
+        for (i, p) in self.ports.sensed.iter().enumerate() {
+            if self.slots[i].trip == Trip::Left {
+                continue;
+            }
+            let s = self.world.sensed(i, k);
+            self.buf.sensed[i] = s;
+            transport::send(p, s, "sensed")?;
+            // The car answers this tick, then its process exits.
+            self.slots[i].trip = if s.finished == 1 {
+                Trip::Leaving
+            } else {
+                Trip::OnRoad
+            };
+        }
+        Ok(())
+    }
+
+    /// Publish tick `k` and wake every child.
+    fn publish_tick(&mut self, k: u64) -> Result<()> {
+        let tick = Tick {
+            k,
+            t_s: k as f64 * self.world.step_s,
+            stop: 0,
+            _pad: [0; 7],
+        };
+        transport::send(&self.ports.tick, tick, "tick")?;
+        transport::notify(&self.ports.tick_wake, "tick")?;
+        self.recorder.record(k, Record::Tick(tick));
+        Ok(())
+    }
+
+    /// Wait (event-driven) until every awaited child said done with tick `k`.
+    fn await_done(&mut self, k: u64) -> Result<Barrier> {
+        for (a, s) in self.answered.iter_mut().zip(&self.slots) {
+            *a = !s.awaited();
+        }
+        let slots = self.slots.len();
+        let mut remaining = self.answered.iter().filter(|a| !**a).count();
+        let waited = Instant::now();
+        while remaining > 0 {
+            let answered = &mut self.answered;
+            let fired = transport::wait(&self.ports.done, "done", DONE_POLL, |id| {
+                if id < slots && !answered[id] {
+                    answered[id] = true;
+                    remaining -= 1;
+                }
+            })?;
+            if self.signalled() != 0 {
+                return Ok(Barrier::Signalled);
+            }
+            // Children are polled only when a wait went by with no answer: a poll is a
+            // wait4 per child, far dearer than a wake-up, and a dead child is found
+            // within one poll period all the same.
+            if remaining > 0 && fired == 0 {
+                if self.reap_the_dead(k, &mut remaining) {
+                    return Ok(Barrier::Aborted);
+                }
+                if waited.elapsed() > DONE_TIMEOUT {
+                    bail!("tick {k}: no answer from {remaining} process(es) for {DONE_TIMEOUT:?}");
+                }
+            }
+        }
+        Ok(Barrier::Answered)
+    }
+
+    /// Children that died while awaited: a car whose trip ended exits by design; any
+    /// other death is a `node_failed` event. True when the run is to stop.
+    fn reap_the_dead(&mut self, k: u64, remaining: &mut usize) -> bool {
+        let mut abort = false;
+        for death in self.children.newly_dead() {
+            let slot = death.slot;
+            let excuse = |answered: &mut [bool], remaining: &mut usize| {
+                if !answered[slot] {
+                    answered[slot] = true;
+                    *remaining -= 1;
+                }
+            };
+            if self.slots[slot].may_exit() {
+                excuse(&mut self.answered, remaining);
+                continue;
+            }
+            let car = if slot == self.rsu_slot() {
+                RSU_ID
+            } else {
+                self.ids[slot]
+            };
+            let action = self.on_node_failure.name();
+            eprintln!(
+                "plant: tick {k}: {} died ({}); {action}",
+                death.process, death.status
+            );
+            self.recorder.record(
+                k,
+                Record::Event(PlantEvent {
+                    k,
+                    car,
+                    kind: EventKind::NodeFailed {
+                        process: death.process,
+                        status: death.status,
+                        action: action.into(),
+                    },
+                }),
+            );
+            match self.on_node_failure {
+                NodeFailure::Abort => abort = true,
+                NodeFailure::Continue => {
+                    self.slots[slot].answerer = Answerer::Plant;
+                    excuse(&mut self.answered, remaining);
+                }
+            }
+        }
+        abort
+    }
+
+    /// Commands and broadcasts of tick `k`, and the relay of its BSMs.
+    fn collect(&mut self, k: u64) -> Result<()> {
+        self.collect_commands(k)?;
+        self.relay_bsms(k)?;
+        self.collect_broadcasts(k)
+    }
+
+    fn collect_commands(&mut self, k: u64) -> Result<()> {
+        let n = self.ids.len();
+        self.buf.cmd_in.iter_mut().for_each(|h| *h = false);
+        let (by_id, buf) = (&self.by_id, &mut self.buf);
+        transport::drain(&self.ports.cmd, "cmd", |c| {
+            let slot = by_id
+                .binary_search_by_key(&c.id, |&(x, _)| x)
+                .ok()
+                .map(|j| by_id[j].1);
+            if let Some(i) = slot.filter(|_| c.k == k) {
+                buf.cmds[i] = c;
+                buf.cmd_in[i] = true;
+            }
+        })?;
+        for i in 0..n {
+            let s = self.slots[i];
+            // A car that left keeps its last command (the world moves it no more); one
+            // leaving now may have exited before sending its last.
+            if s.may_exit() {
+                self.buf.cmd_in[i] = true;
+            }
+            // A dead car's actuators: the plant holds its brakes, in its lane.
+            if s.answerer == Answerer::Plant {
+                self.buf.cmds[i] = Command {
+                    k,
+                    id: self.ids[i],
+                    target_lane: self.world.cars[i].lane as u8,
+                    mode: Mode::Halted as u8,
+                    reason: ModeReason::NodeFailed as u8,
+                    _pad: 0,
+                    accel_mps2: -HALT_DECEL_MPS2,
+                    planned_arrival_s: f64::NAN,
+                };
+                self.buf.cmd_in[i] = true;
+            }
+        }
+        if let Some(i) = self.buf.cmd_in.iter().position(|h| !h) {
+            bail!(
+                "tick {k}: vehicle {} said done without a command",
+                self.ids[i]
+            );
+        }
+        Ok(())
+    }
+
+    /// The plant reads after every `done` of tick k, so the BSMs sent in tick k are all
+    /// in: as a receiver would find them at the start of k + 1. It relays them on
+    /// `air`, which receivers read at k + 1, the tick a broadcast BSM would have
+    /// reached them in.
+    fn relay_bsms(&mut self, k: u64) -> Result<()> {
+        self.buf.bsms.clear();
+        if shared::msg::broadcast_arrival_tick(k + 1, self.bsm_period) {
+            self.buf.air.clear();
+            let (by_id, buf) = (&self.by_id, &mut self.buf);
+            transport::drain_air(&self.ports.bsm, "bsm", |meta, b| {
+                if let Ok(j) = by_id.binary_search_by_key(&b.id, |&(x, _)| x) {
+                    buf.bsms.push((by_id[j].1, b));
+                }
+                if buf.air.len() < buf.air.capacity() {
+                    buf.air.push(AirBsm { meta, bsm: b });
+                }
+            })?;
+            // In an order of our own, so that nothing a receiver does depends on
+            // which car answered first (the key is every field a receiver reads).
+            self.buf.air.sort_unstable_by_key(|a| {
+                let b = &a.bsm;
+                (
+                    (b.k, b.id, b.msg_cnt, a.meta.true_x_m.to_bits()),
+                    (b.x_m.to_bits(), b.speed_mps.to_bits(), b.lane),
+                )
+            });
+            transport::send_slice(&self.ports.air, &self.buf.air, "air")?;
+        }
+        // Sorting in place without a scratch buffer: a car sends one BSM a tick, so
+        // the key is unique.
+        self.buf.bsms.sort_unstable_by_key(|(i, b)| (b.k, *i));
+        Ok(())
+    }
+
+    /// SPaT and MAP (on the BSM ticks, `shared::msg::bsm_period_ticks`), plan entries
+    /// and the receivers' channel decisions.
+    fn collect_broadcasts(&mut self, k: u64) -> Result<()> {
+        let buf = &mut self.buf;
+        buf.spats.clear();
+        buf.maps.clear();
+        if shared::msg::broadcast_arrival_tick(k + 1, self.bsm_period) {
+            transport::drain_air(&self.ports.spat, "spat", |_, s| buf.spats.push(s))?;
+            transport::drain_air(&self.ports.map, "map", |_, m| buf.maps.push(m))?;
+        }
+        buf.plans.clear();
+        transport::drain_air(&self.ports.plan, "plan", |_, e| buf.plans.push(e))?;
+        buf.decisions.clear();
+        buf.decided_by.clear();
+        transport::drain_slices(&self.ports.decisions, "decisions", |d| {
+            if let Some(first) = d.first() {
+                buf.decided_by
+                    .push((first.receiver, buf.decisions.len(), d.len()));
+                buf.decisions.extend_from_slice(d);
+            }
+        })?;
+        // Each receiver sorted its own (shared::radio::sort_decisions); receivers in
+        // id order make the recording independent of which process answered first.
+        // A receiver sends one sample a tick, so the key is unique.
+        buf.decided_by.sort_unstable();
+        Ok(())
+    }
+
+    /// Hand the tick's messages to the recorder, cars in slot order.
+    fn record(&mut self, k: u64) {
+        let (buf, rec) = (&self.buf, &mut self.recorder);
+        let in_scenario = |i: &usize| self.slots[*i].trip != Trip::Left;
+        for (i, s) in buf
+            .sensed
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| in_scenario(i))
+        {
+            rec.record(k, Record::Sensed(i, *s));
+        }
+        for (i, c) in buf.cmds.iter().enumerate().filter(|(i, _)| in_scenario(i)) {
+            rec.record(k, Record::Command(i, *c));
+        }
+        for &(i, b) in &buf.bsms {
+            rec.record(b.k, Record::Bsm(i, b));
+        }
+        for s in &buf.spats {
+            rec.record(s.k, Record::Spat(*s));
+        }
+        for m in &buf.maps {
+            rec.record(m.k, Record::Map(*m));
+        }
+        for e in &buf.plans {
+            rec.record(e.k, Record::Plan(*e));
+        }
+        for &(receiver, start, len) in &buf.decided_by {
+            rec.record_decisions(k, receiver, &buf.decisions[start..start + len]);
+        }
+    }
+
+    /// Mode changes, the world's step to k + 1 and its events; cars that left.
+    fn step(&mut self, k: u64) {
+        self.buf.events.clear();
+        self.mode_changes(k);
+        self.world.step(k, &self.buf.cmds, &mut self.buf.events);
+        for s in &mut self.slots {
+            if s.trip == Trip::Leaving {
+                s.trip = Trip::Left;
+                // From the tick the car leaves: its process may exit, and be reaped
+                // by the wait (`newly_dead`), within this very tick.
+                self.excused_until_k = k + 2 * self.bsm_period + 2;
+            }
+        }
+        for e in &self.buf.events {
+            self.recorder.record(k, Record::Event(e.clone()));
+        }
+    }
+
+    /// Every change of a car's (mode, reason) is a `mode_change` event.
+    fn mode_changes(&mut self, k: u64) {
+        let buf = &mut self.buf;
+        for (i, c) in buf.cmds.iter().enumerate() {
+            if self.slots[i].trip == Trip::Left {
+                continue;
+            }
+            let (Some(to), Some(reason)) = (Mode::from_u8(c.mode), ModeReason::from_u8(c.reason))
+            else {
+                continue;
+            };
+            if buf.last_mode[i] != Some((to, reason)) {
+                buf.events.push(PlantEvent {
+                    k,
+                    car: self.ids[i],
+                    kind: EventKind::ModeChange {
+                        from: buf.last_mode[i].map(|m| m.0),
+                        from_reason: buf.last_mode[i].map(|m| m.1),
+                        to,
+                        reason,
+                    },
+                });
+                buf.last_mode[i] = Some((to, reason));
+            }
+        }
+    }
+
+    /// After the tick: watch for the processes of cars that left, and whether this
+    /// tick's allocations are excused (per-event work).
+    pub fn reap_left(&mut self, k: u64) -> bool {
+        for i in 0..self.ids.len() {
+            if self.slots[i].trip == Trip::Left && !self.children.reaped(i) {
+                self.excused_until_k = k + 2 * self.bsm_period + 2;
+                self.children.try_reap(i);
+            }
+        }
+        k <= self.excused_until_k
+    }
+}

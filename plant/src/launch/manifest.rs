@@ -1,0 +1,78 @@
+//! The volatile facts of a run (process ids, run id, the date, how fast the loop
+//! ran), kept beside the recording in `<recording>.run.json` so that the recording
+//! itself stays a pure function of its inputs.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+
+use crate::recording::writer::RecorderLag;
+
+/// How fast the lockstep loop ran (wall clock: for the manifest, never the recording).
+pub struct LoopSpeed {
+    pub ticks: u64,
+    pub sim_s: f64,
+    pub wall_s: f64,
+}
+
+/// Write `<recording>.run.json` and return its path.
+pub fn write_manifest(
+    recording: &Path,
+    run_id: &str,
+    pids: &[(String, u32)],
+    speed: &LoopSpeed,
+    lag: &RecorderLag,
+) -> Result<PathBuf> {
+    let path = PathBuf::from(format!("{}.run.json", recording.display()));
+    let mut procs = vec![serde_json::json!({"role": "plant", "pid": std::process::id()})];
+    procs.extend(
+        pids.iter()
+            .map(|(role, pid)| serde_json::json!({"role": role, "pid": pid})),
+    );
+    let body = serde_json::json!({
+        "run_id": run_id,
+        "recorded_at_utc": humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
+        "transport": "iceoryx2 ipc",
+        "processes": procs,
+        "loop": {
+            "ticks": speed.ticks,
+            "sim_s": speed.sim_s,
+            "wall_s": speed.wall_s,
+            "sim_s_per_wall_s": speed.sim_s / speed.wall_s.max(1e-9),
+        },
+        // How far the recorder's writer fell behind: batches queued at most (of the
+        // bound) and the time the loop waited for it.
+        "recorder": {
+            "max_batches_queued": lag.max_batches_queued,
+            "batches": lag.batches,
+            "loop_waited_s": lag.blocked_s,
+        },
+    });
+    std::fs::write(&path, serde_json::to_string_pretty(&body)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(path)
+}
+
+/// Peak resident memory (`VmHWM`, kB) of a live process.
+pub fn peak_rss_kb(pid: u32) -> Option<u64> {
+    std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .ok()?
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+}
+
+/// The progress bar of a run: trips done of `cars`, and the sim time.
+pub fn progress_bar(show: bool, cars: usize) -> Option<indicatif::ProgressBar> {
+    if !show {
+        return None;
+    }
+    let pb = indicatif::ProgressBar::new(cars as u64);
+    pb.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} trips done, {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    Some(pb)
+}
