@@ -19,6 +19,8 @@ use shared::msg::{Bsm, Command as Cmd, Decision, MsgClass, Sensed, Spat, Tick};
 const CARS: usize = 64;
 const STEP_S: f64 = 0.01;
 
+// A synthetic run written message by message, each topic in the recorder's shape.
+#[allow(clippy::too_many_lines)]
 fn write_recording(path: &Path, target_bytes: u64) -> (u64, f64) {
     let fleet = generate(&GenOptions {
         cars: CARS,

@@ -7,11 +7,11 @@ use clap::Parser;
 use shared::channel::{self, Channel, HoldBuffer};
 use shared::faults::FaultPlan;
 use shared::fleet::Fleet;
-use shared::msg::{Bsm, Decision, MsgClass, PlanEntry, RSU_ID, TxMeta};
+use shared::msg::{AirBsm, Bsm, Decision, Map, MsgClass, PlanEntry, RSU_ID, Spat, Tick, TxMeta};
 use shared::policy::Policy;
 use shared::radio::{Heard, RadioReceiver};
 use shared::signal::GreenWindow;
-use shared::transport::{self, Domain, Lockstep, Role, RunServices, RunSize, TickWait};
+use shared::transport::{self, Domain, Lockstep, Pub, Role, RunServices, RunSize, Sub, TickWait};
 
 /// Counts heap allocations per thread, to check the lockstep loop allocates nothing
 /// per tick (`shared::alloc_count`).
@@ -56,12 +56,7 @@ fn main() -> Result<()> {
         vehicles: fleet.cars.len(),
     };
     let services = RunServices::build(&node, Role::Opener, size, &[])?;
-    let spat_pub = transport::publisher(&services.spat, "spat")?;
-    let map_pub = transport::publisher(&services.map, "map")?;
-    let plan_pub = transport::publisher(&services.plan, "plan")?;
-    let air_sub = transport::slice_subscriber(&services.air, "air")?;
-    let decision_pub =
-        transport::slice_publisher(&services.decisions, "decisions", size.decisions_per_tick())?;
+    let ports = RsuPorts::open(&services)?;
     let mut lockstep = Lockstep::new(&services, args.slot)?;
     if args.bare {
         return Ok(lockstep.answer_every_tick()?);
@@ -70,51 +65,140 @@ fn main() -> Result<()> {
         Some(p) => FaultPlan::from_file(p).map_err(|e| anyhow!("{e}"))?,
         None => FaultPlan::ideal(),
     };
-    let max_latency_ticks = channel::latency_ticks(faults.max_latency_s(), args.step) as u64;
-    let mut senders: Vec<u32> = fleet.cars.iter().map(|c| c.id).collect();
-    senders.sort_unstable();
-    let lanes = fleet.road.lanes.len();
-    let mut radio = RadioReceiver::new(
-        RSU_ID,
-        Channel::new(faults, args.seed, args.step),
-        &senders,
-        args.step,
-    );
-    // The RSU's antenna stands at the stop line.
-    let rsu_x_m = fleet.road.stop_line_m;
-    let air = TxMeta { true_x_m: rsu_x_m };
-
-    let coop = args.policy == Policy::Coop;
-    let mut planner = coop.then(|| rsu::coop::CoopPlanner::new(&fleet, args.step));
-    // SPaT goes out with the BSMs (receivers read both on the tick after).
-    let bsm_period = shared::msg::bsm_period_ticks(args.step);
-    let spat_period = bsm_period;
-    let map_period = (1.0 / args.step).round().max(1.0) as u64;
-    let mut bsm_hold: HoldBuffer<Bsm> = HoldBuffer::with_capacity(
-        size.vehicles * (max_latency_ticks / spat_period + 2) as usize + 8,
-    );
-    let mut heard: Vec<Bsm> = Vec::with_capacity(size.vehicles);
-    let mut windows: Vec<GreenWindow> = Vec::with_capacity(WINDOWS_AHEAD);
-    let mut plan_out: Vec<PlanEntry> = Vec::with_capacity(size.vehicles);
-    let (mut spat_cnt, mut map_cnt) = (0u32, 0u32);
-    let mut air_bsm: HoldBuffer<(TxMeta, Bsm)> = HoldBuffer::with_capacity(2 * size.vehicles + 8);
-    // This tick's decisions, sent to the plant's recording as one sample.
-    let mut decided: Vec<Decision> = Vec::with_capacity(size.decisions_per_tick());
-
+    let mut rsu = Rsu::new(&args, fleet, faults, ports);
     let mut allocs = shared::alloc_count::TickAllocs::from_env("rsu");
     // Stop tick or an orphaned child: leave the loop, drop the ports, exit.
     while let TickWait::Tick(tick) = lockstep.wait_tick()? {
-        let k = tick.k;
-        let mut replanned = false;
+        let replanned = rsu.tick(&tick)?;
+        lockstep.done().context("signalling done")?;
+        // Planning anew (a car entered range, or lost its slot) is work per event,
+        // not per tick: counted apart.
+        allocs.tick_done(tick.k, replanned);
+    }
+    allocs.finish().context("writing the allocation report")?;
+    Ok(())
+}
+
+/// The RSU's ports.
+struct RsuPorts {
+    spat: Pub<Spat, TxMeta>,
+    map: Pub<Map, TxMeta>,
+    plan: Pub<PlanEntry, TxMeta>,
+    air: Sub<[AirBsm]>,
+    decisions: Pub<[Decision]>,
+}
+
+impl RsuPorts {
+    fn open(services: &RunServices) -> Result<Self> {
+        Ok(Self {
+            spat: transport::publisher(&services.spat, "spat")?,
+            map: transport::publisher(&services.map, "map")?,
+            plan: transport::publisher(&services.plan, "plan")?,
+            air: transport::slice_subscriber(&services.air, "air")?,
+            decisions: transport::slice_publisher(
+                &services.decisions,
+                "decisions",
+                services.size.decisions_per_tick(),
+            )?,
+        })
+    }
+}
+
+/// The RSU process: its radio, the signal's broadcasts and, under Coop-EAD, the
+/// planner. One [`Rsu::tick`] is [`hear_bsms`](Rsu::hear_bsms),
+/// [`broadcast_signal`](Rsu::broadcast_signal) and [`plan`](Rsu::plan).
+struct Rsu {
+    ports: RsuPorts,
+    fleet: Fleet,
+    radio: RadioReceiver,
+    /// Sorted car ids: who may send a BSM.
+    senders: Vec<u32>,
+    lanes: usize,
+    /// The RSU's antenna stands at the stop line.
+    air: TxMeta,
+    planner: Option<rsu::coop::CoopPlanner>,
+    bsm_period: u64,
+    spat_period: u64,
+    map_period: u64,
+    /// What arrived in shared memory but is not yet on the air for us.
+    air_bsm: HoldBuffer<(TxMeta, Bsm)>,
+    /// Delivered BSMs waiting for their delivery tick.
+    bsm_hold: HoldBuffer<Bsm>,
+    /// The latest BSM heard of each car.
+    heard: Vec<Bsm>,
+    windows: Vec<GreenWindow>,
+    plan_out: Vec<PlanEntry>,
+    spat_cnt: u32,
+    map_cnt: u32,
+}
+
+impl Rsu {
+    fn new(args: &Args, fleet: Fleet, faults: FaultPlan, ports: RsuPorts) -> Self {
+        let n = fleet.cars.len();
+        let max_latency_ticks = channel::latency_ticks(faults.max_latency_s(), args.step) as u64;
+        let mut senders: Vec<u32> = fleet.cars.iter().map(|c| c.id).collect();
+        senders.sort_unstable();
+        let radio = RadioReceiver::new(
+            RSU_ID,
+            Channel::new(faults, args.seed, args.step),
+            &senders,
+            args.step,
+        )
+        .with_decisions_per_tick(RunSize { vehicles: n }.decisions_per_tick());
+        // SPaT goes out with the BSMs (receivers read both on the tick after).
+        let bsm_period = shared::msg::bsm_period_ticks(args.step);
+        let spat_period = bsm_period;
+        let planner =
+            (args.policy == Policy::Coop).then(|| rsu::coop::CoopPlanner::new(&fleet, args.step));
+        Self {
+            ports,
+            lanes: fleet.road.lanes.len(),
+            air: TxMeta {
+                true_x_m: fleet.road.stop_line_m,
+            },
+            fleet,
+            radio,
+            senders,
+            planner,
+            bsm_period,
+            spat_period,
+            map_period: (1.0 / args.step).round().max(1.0) as u64,
+            air_bsm: HoldBuffer::with_capacity(2 * n + 8),
+            bsm_hold: HoldBuffer::with_capacity(
+                n * (max_latency_ticks / spat_period + 2) as usize + 8,
+            ),
+            heard: Vec::with_capacity(n),
+            windows: Vec::with_capacity(WINDOWS_AHEAD),
+            plan_out: Vec::with_capacity(n),
+            spat_cnt: 0,
+            map_cnt: 0,
+        }
+    }
+
+    /// One tick; true when the planner planned anew.
+    fn tick(&mut self, tick: &Tick) -> Result<bool> {
+        self.hear_bsms(tick.k)?;
+        // A `malformed` fault on the RSU corrupts what it sends (fault injection).
+        let malformed = self.radio.channel().plan().malformed_at(RSU_ID, tick.t_s);
+        self.broadcast_signal(tick, malformed)?;
+        self.plan(tick, malformed)
+    }
+
+    /// The BSMs on the air: each decided by the RSU's channel (the decisions go to the
+    /// plant), a delivered one kept from its delivery tick as the car's latest.
+    fn hear_bsms(&mut self, k: u64) -> Result<()> {
         // A BSM sent in tick k is decided in tick k + 1, whichever tick it was read in.
-        if shared::msg::broadcast_arrival_tick(k, bsm_period) {
-            transport::drain_slices(&air_sub, "air", |on_air| {
+        if shared::msg::broadcast_arrival_tick(k, self.bsm_period) {
+            let air_bsm = &mut self.air_bsm;
+            transport::drain_slices(&self.ports.air, "air", |on_air| {
                 for a in on_air {
                     air_bsm.hold(a.bsm.k + 1, (a.meta, a.bsm));
                 }
             })?;
         }
-        air_bsm.release_due(k, |(meta, b)| {
+        let (radio, bsm_hold, senders) = (&mut self.radio, &mut self.bsm_hold, &self.senders);
+        let (rsu_x_m, lanes) = (self.air.true_x_m, self.lanes);
+        self.air_bsm.release_due(k, |(meta, b)| {
             let h = Heard {
                 class: MsgClass::Bsm,
                 sender: b.id,
@@ -124,69 +208,81 @@ fn main() -> Result<()> {
                 receiver_true_x_m: rsu_x_m,
             };
             // Malformed: rejected before the channel, never planned from.
-            if shared::radio::check_bsm(&b, &senders, RSU_ID, lanes).is_err() {
-                decided.push(shared::radio::malformed(&h, RSU_ID));
-                return;
-            }
-            let (d, due) = radio.receive(&h);
-            decided.push(d);
-            if let Some(due) = due {
+            let valid = shared::radio::check_bsm(&b, senders, RSU_ID, lanes).is_ok();
+            if let Some(due) = radio.hear(valid, &h) {
                 bsm_hold.hold(due, b);
             }
         });
-        shared::radio::sort_decisions(&mut decided);
-        transport::send_slice(&decision_pub, &decided, "decisions")?;
-        decided.clear();
-        bsm_hold.release_due(k, |b| match heard.iter_mut().find(|h| h.id == b.id) {
-            Some(h) if b.msg_cnt > h.msg_cnt => *h = b,
-            Some(_) => {}
-            None => heard.push(b),
-        });
-        // A `malformed` fault on the RSU corrupts what it sends (fault injection).
-        let malformed = radio.channel().plan().malformed_at(RSU_ID, tick.t_s);
-        if k % spat_period == 0 {
-            spat_cnt += 1;
-            let mut spat = rsu::spat_at(&fleet.signal, k, tick.t_s, spat_cnt);
-            if malformed {
-                shared::radio::corrupt_spat(&mut spat, spat_cnt);
-            }
-            transport::send_air(&spat_pub, air, spat, "spat")?;
-        }
-        if k % map_period == 0 {
-            map_cnt += 1;
-            let mut map = rsu::map_of(&fleet, k, map_cnt);
-            if malformed {
-                shared::radio::corrupt_map(&mut map, map_cnt);
-            }
-            transport::send_air(&map_pub, air, map, "map")?;
-        }
-        if let Some(p) = planner.as_mut() {
-            windows.clear();
-            windows.extend(
-                fleet
-                    .signal
-                    .green_windows_after(tick.t_s)
-                    .take(WINDOWS_AHEAD),
-            );
-            // Cars are heard in arrival order; plan in id order so the plan does not
-            // depend on it.
-            heard.sort_unstable_by_key(|b| b.id);
-            plan_out.clear();
-            let plan_before = p.plan_id();
-            p.step(k, tick.t_s, &heard, &windows, &mut plan_out);
-            replanned = p.plan_id() != plan_before;
-            for (n, e) in plan_out.iter_mut().enumerate() {
-                if malformed {
-                    shared::radio::corrupt_plan_entry(e, n as u32 + 1);
-                }
-                transport::send_air(&plan_pub, air, *e, "plan")?;
-            }
-        }
-        lockstep.done().context("signalling done")?;
-        // Planning anew (a car entered range, or lost its slot) is work per event,
-        // not per tick: counted apart.
-        allocs.tick_done(k, replanned);
+        transport::send_slice(
+            &self.ports.decisions,
+            self.radio.tick_decisions(),
+            "decisions",
+        )?;
+        self.radio.start_tick();
+        let heard = &mut self.heard;
+        self.bsm_hold
+            .release_due(k, |b| match heard.iter_mut().find(|h| h.id == b.id) {
+                Some(h) if b.msg_cnt > h.msg_cnt => *h = b,
+                Some(_) => {}
+                None => heard.push(b),
+            });
+        Ok(())
     }
-    allocs.finish().context("writing the allocation report")?;
-    Ok(())
+
+    /// SPaT every SPaT period, MAP every second.
+    fn broadcast_signal(&mut self, tick: &Tick, malformed: bool) -> Result<()> {
+        let k = tick.k;
+        if k % self.spat_period == 0 {
+            self.spat_cnt += 1;
+            let mut spat = rsu::spat_at(&self.fleet.signal, k, tick.t_s, self.spat_cnt);
+            if malformed {
+                shared::radio::corrupt_spat(&mut spat, self.spat_cnt);
+            }
+            transport::send_air(&self.ports.spat, self.air, spat, "spat")?;
+        }
+        if k % self.map_period == 0 {
+            self.map_cnt += 1;
+            let mut map = rsu::map_of(&self.fleet, k, self.map_cnt);
+            if malformed {
+                shared::radio::corrupt_map(&mut map, self.map_cnt);
+            }
+            transport::send_air(&self.ports.map, self.air, map, "map")?;
+        }
+        Ok(())
+    }
+
+    /// Coop-EAD: plan clusters from the BSMs heard and send one entry per car; true
+    /// when the plan is new.
+    fn plan(&mut self, tick: &Tick, malformed: bool) -> Result<bool> {
+        let Some(p) = self.planner.as_mut() else {
+            return Ok(false);
+        };
+        self.windows.clear();
+        self.windows.extend(
+            self.fleet
+                .signal
+                .green_windows_after(tick.t_s)
+                .take(WINDOWS_AHEAD),
+        );
+        // Cars are heard in arrival order; plan in id order so the plan does not
+        // depend on it.
+        self.heard.sort_unstable_by_key(|b| b.id);
+        self.plan_out.clear();
+        let plan_before = p.plan_id();
+        p.step(
+            tick.k,
+            tick.t_s,
+            &self.heard,
+            &self.windows,
+            &mut self.plan_out,
+        );
+        let replanned = p.plan_id() != plan_before;
+        for (n, e) in self.plan_out.iter_mut().enumerate() {
+            if malformed {
+                shared::radio::corrupt_plan_entry(e, n as u32 + 1);
+            }
+            transport::send_air(&self.ports.plan, self.air, *e, "plan")?;
+        }
+        Ok(replanned)
+    }
 }

@@ -293,26 +293,65 @@ pub enum Fault {
 }
 
 impl Fault {
-    pub fn kind(&self) -> &'static str {
+    pub fn kind(&self) -> FaultKind {
         match self {
-            Fault::RadioSilent { .. } => "radio_silent",
-            Fault::LinkDown { .. } => "link_down",
-            Fault::RsuDown => "rsu_down",
-            Fault::V2vDown => "v2v_down",
-            Fault::GpsError { .. } => "gps_error",
-            Fault::Malformed { .. } => "malformed",
+            Fault::RadioSilent { .. } => FaultKind::RadioSilent,
+            Fault::LinkDown { .. } => FaultKind::LinkDown,
+            Fault::RsuDown => FaultKind::RsuDown,
+            Fault::V2vDown => FaultKind::V2vDown,
+            Fault::GpsError { .. } => FaultKind::GpsError,
+            Fault::Malformed { .. } => FaultKind::Malformed,
         }
     }
 }
 
-const KINDS: [&str; 6] = [
-    "radio_silent",
-    "link_down",
-    "rsu_down",
-    "v2v_down",
-    "gps_error",
-    "malformed",
-];
+/// The kinds of scheduled fault, as the file names them (`kind = "link_down"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FaultKind {
+    RadioSilent,
+    LinkDown,
+    RsuDown,
+    V2vDown,
+    GpsError,
+    Malformed,
+}
+
+impl FaultKind {
+    pub const ALL: [FaultKind; 6] = [
+        FaultKind::RadioSilent,
+        FaultKind::LinkDown,
+        FaultKind::RsuDown,
+        FaultKind::V2vDown,
+        FaultKind::GpsError,
+        FaultKind::Malformed,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            FaultKind::RadioSilent => "radio_silent",
+            FaultKind::LinkDown => "link_down",
+            FaultKind::RsuDown => "rsu_down",
+            FaultKind::V2vDown => "v2v_down",
+            FaultKind::GpsError => "gps_error",
+            FaultKind::Malformed => "malformed",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<FaultKind> {
+        FaultKind::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// The keys a fault of this kind takes, besides `kind`, `from_s` and `to_s`.
+    fn keys(self) -> &'static [&'static str] {
+        match self {
+            FaultKind::RadioSilent => &["car", "class"],
+            FaultKind::LinkDown => &["sender", "receiver", "one_way", "class"],
+            FaultKind::RsuDown | FaultKind::V2vDown => &["class"],
+            FaultKind::Malformed => &["car", "sender"],
+            FaultKind::GpsError => &["car", "bias_m", "noise_m"],
+        }
+    }
+}
 
 impl Scheduled {
     /// Whether the window holds `t_s` (compared with a 1 ns tolerance, so that a send
@@ -1017,7 +1056,7 @@ impl From<FaultPlan> for RawPlan {
             .iter()
             .map(|s| {
                 let mut raw = RawScheduled {
-                    kind: sp(s.fault.kind().to_string()),
+                    kind: sp(s.fault.kind().name().to_string()),
                     car: None,
                     sender: None,
                     receiver: None,
@@ -1341,26 +1380,75 @@ impl Checker<'_> {
 
     fn scheduled(&mut self, i: usize, spanned: &Spanned<RawScheduled>) -> Option<Scheduled> {
         let s = spanned.get_ref();
-        let prefix = format!("scheduled[{i}]");
-        let key = |k: &str| format!("{prefix}.{k}");
-        let kind = s.kind.get_ref().as_str();
-        if !KINDS.contains(&kind) {
-            let known: Vec<String> = KINDS.iter().map(|k| format!("\"{k}\"")).collect();
+        let key = |k: &str| format!("scheduled[{i}].{k}");
+        let name = s.kind.get_ref().as_str();
+        let Some(kind) = FaultKind::from_name(name) else {
+            let known: Vec<String> = FaultKind::ALL
+                .iter()
+                .map(|k| format!("\"{}\"", k.name()))
+                .collect();
             let message = format!(
-                "unknown kind \"{kind}\": expected one of {}",
+                "unknown kind \"{name}\": expected one of {}",
                 known.join(", ")
             );
             self.fail(Some(s.kind.span()), &key("kind"), message);
             return None;
-        }
-        // Which keys each kind takes (besides kind, from_s and to_s).
-        let allowed: &[&str] = match kind {
-            "radio_silent" => &["car", "class"],
-            "link_down" => &["sender", "receiver", "one_way", "class"],
-            "rsu_down" | "v2v_down" => &["class"],
-            "malformed" => &["car", "sender"],
-            _ => &["car", "bias_m", "noise_m"],
         };
+        let mut ok = self.only_keys_of(kind, s, &key);
+        let from_s = self
+            .opt_number(&key("from_s"), &s.from_s, Bound::NonNegative)
+            .unwrap_or(0.0);
+        let to_s = self.opt_number(&key("to_s"), &s.to_s, Bound::Positive);
+        if let (Some(to), Some(span)) = (to_s, s.to_s.as_ref().map(Spanned::span))
+            && from_s.is_finite()
+            && to.is_finite()
+            && to <= from_s
+        {
+            let message = format!("must be after from_s ({from_s} s), got {to} s");
+            self.fail(Some(span), &key("to_s"), message);
+        }
+        let table = ScheduledTable {
+            raw: s,
+            span: spanned.span(),
+            kind,
+            key: &key,
+        };
+        let fault = match kind {
+            FaultKind::RadioSilent => Fault::RadioSilent {
+                car: self.scheduled_car(&table, &mut ok),
+            },
+            FaultKind::LinkDown => self.scheduled_link(&table, &mut ok),
+            FaultKind::RsuDown => Fault::RsuDown,
+            FaultKind::V2vDown => Fault::V2vDown,
+            FaultKind::Malformed => Fault::Malformed {
+                sender: self.malformed_sender(&table, &mut ok),
+            },
+            FaultKind::GpsError => Fault::GpsError {
+                car: self.scheduled_car(&table, &mut ok),
+                bias_m: self
+                    .opt_number(&key("bias_m"), &s.bias_m, Bound::Any)
+                    .unwrap_or(0.0),
+                noise_m: self
+                    .opt_number(&key("noise_m"), &s.noise_m, Bound::NonNegative)
+                    .unwrap_or(0.0),
+            },
+        };
+        ok.then_some(Scheduled {
+            fault,
+            class: s.class.as_ref().map(|c| *c.get_ref()),
+            from_s,
+            to_s,
+        })
+    }
+
+    /// Every key present is one `kind` takes.
+    fn only_keys_of(
+        &mut self,
+        kind: FaultKind,
+        s: &RawScheduled,
+        key: &dyn Fn(&str) -> String,
+    ) -> bool {
+        let allowed = kind.keys();
         let present: [(&str, Option<Range<usize>>); 7] = [
             ("car", s.car.as_ref().map(Spanned::span)),
             ("sender", s.sender.as_ref().map(Spanned::span)),
@@ -1376,131 +1464,108 @@ impl Checker<'_> {
                 && !allowed.contains(&name)
             {
                 let message = format!(
-                    "`{name}` does not apply to kind \"{kind}\" (its keys: kind, {}, from_s, to_s)",
+                    "`{name}` does not apply to kind \"{}\" (its keys: kind, {}, from_s, to_s)",
+                    kind.name(),
                     allowed.join(", ")
                 );
                 self.fail(Some(span), &key(name), message);
                 ok = false;
             }
         }
-        let table_span = spanned.span();
-        let require = |this: &mut Self, name: &str, present: bool| {
-            if !present {
-                let message = format!("missing key `{name}`: kind \"{kind}\" needs it");
-                this.fail(Some(table_span.clone()), &key(name), message);
-            }
-            present
-        };
-        let from_s = self
-            .opt_number(&key("from_s"), &s.from_s, Bound::NonNegative)
-            .unwrap_or(0.0);
-        let to_s = self.opt_number(&key("to_s"), &s.to_s, Bound::Positive);
-        if let (Some(to), Some(span)) = (to_s, s.to_s.as_ref().map(Spanned::span))
-            && from_s.is_finite()
-            && to.is_finite()
-            && to <= from_s
-        {
-            let message = format!("must be after from_s ({from_s} s), got {to} s");
-            self.fail(Some(span), &key("to_s"), message);
+        ok
+    }
+
+    /// A key the kind needs is there; if not, says so at the table.
+    fn require(&mut self, t: &ScheduledTable<'_>, name: &str, present: bool) -> bool {
+        if !present {
+            let message = format!("missing key `{name}`: kind \"{}\" needs it", t.kind.name());
+            self.fail(Some(t.span.clone()), &(t.key)(name), message);
         }
-        let fault = match kind {
-            "radio_silent" => {
-                ok &= require(self, "car", s.car.is_some());
-                let car = s.car.as_ref().map(|c| {
-                    self.place(key("car"), c.span());
-                    *c.get_ref()
-                });
-                Fault::RadioSilent {
-                    car: car.unwrap_or(0),
-                }
-            }
-            "link_down" => {
-                ok &= require(self, "sender", s.sender.is_some());
-                ok &= require(self, "receiver", s.receiver.is_some());
-                let mut end = |name: &str, n: &Option<Spanned<RawNode>>| {
-                    n.as_ref().map_or(0, |n| {
-                        self.place(key(name), n.span());
-                        n.get_ref().id()
-                    })
-                };
-                let sender = end("sender", &s.sender);
-                let receiver = end("receiver", &s.receiver);
-                if let (Some(_), Some(r)) = (&s.sender, &s.receiver)
-                    && sender == receiver
-                {
-                    let message = "a link needs two different ends: sender and receiver are \
-                                   the same"
-                        .to_string();
-                    self.fail(Some(r.span()), &key("receiver"), message);
-                }
-                Fault::LinkDown {
-                    sender,
-                    receiver,
-                    one_way: s.one_way.as_ref().is_some_and(|o| *o.get_ref()),
-                }
-            }
-            "rsu_down" => Fault::RsuDown,
-            "v2v_down" => Fault::V2vDown,
-            "malformed" => {
-                let sender = match (&s.car, &s.sender) {
-                    (Some(c), None) => {
-                        self.place(key("car"), c.span());
-                        *c.get_ref()
-                    }
-                    (None, Some(n)) if *n.get_ref() == RawNode::Rsu => RSU_ID,
-                    (None, Some(n)) => {
-                        let message = format!(
-                            "`sender` names the RSU here (`sender = \"rsu\"`); for a car \
-                             write `car = {}`",
-                            n.get_ref().id()
-                        );
-                        self.fail(Some(n.span()), &key("sender"), message);
-                        ok = false;
-                        0
-                    }
-                    (Some(_), Some(n)) => {
-                        let message = "give the malformed sender once: `car = N` or \
-                                       `sender = \"rsu\"`, not both"
-                            .to_string();
-                        self.fail(Some(n.span()), &key("sender"), message);
-                        ok = false;
-                        0
-                    }
-                    (None, None) => {
-                        let message = "missing key `car` (or `sender = \"rsu\"`): kind \
-                                       \"malformed\" needs a sender"
-                            .to_string();
-                        self.fail(Some(table_span.clone()), &key("car"), message);
-                        ok = false;
-                        0
-                    }
-                };
-                Fault::Malformed { sender }
-            }
-            _ => {
-                ok &= require(self, "car", s.car.is_some());
-                let car = s.car.as_ref().map(|c| {
-                    self.place(key("car"), c.span());
-                    *c.get_ref()
-                });
-                Fault::GpsError {
-                    car: car.unwrap_or(0),
-                    bias_m: self
-                        .opt_number(&key("bias_m"), &s.bias_m, Bound::Any)
-                        .unwrap_or(0.0),
-                    noise_m: self
-                        .opt_number(&key("noise_m"), &s.noise_m, Bound::NonNegative)
-                        .unwrap_or(0.0),
-                }
-            }
-        };
-        ok.then_some(Scheduled {
-            fault,
-            class: s.class.as_ref().map(|c| *c.get_ref()),
-            from_s,
-            to_s,
+        present
+    }
+
+    /// The `car` of a fault on one car's radio.
+    fn scheduled_car(&mut self, t: &ScheduledTable<'_>, ok: &mut bool) -> u32 {
+        *ok &= self.require(t, "car", t.raw.car.is_some());
+        t.raw.car.as_ref().map_or(0, |c| {
+            self.place((t.key)("car"), c.span());
+            *c.get_ref()
         })
     }
+
+    fn scheduled_link(&mut self, t: &ScheduledTable<'_>, ok: &mut bool) -> Fault {
+        let s = t.raw;
+        *ok &= self.require(t, "sender", s.sender.is_some());
+        *ok &= self.require(t, "receiver", s.receiver.is_some());
+        let mut end = |name: &str, n: &Option<Spanned<RawNode>>| {
+            n.as_ref().map_or(0, |n| {
+                self.place((t.key)(name), n.span());
+                n.get_ref().id()
+            })
+        };
+        let sender = end("sender", &s.sender);
+        let receiver = end("receiver", &s.receiver);
+        if let (Some(_), Some(r)) = (&s.sender, &s.receiver)
+            && sender == receiver
+        {
+            let message = "a link needs two different ends: sender and receiver are \
+                           the same"
+                .to_string();
+            self.fail(Some(r.span()), &(t.key)("receiver"), message);
+        }
+        Fault::LinkDown {
+            sender,
+            receiver,
+            one_way: s.one_way.as_ref().is_some_and(|o| *o.get_ref()),
+        }
+    }
+
+    /// A malformed sender: `car = N` or `sender = "rsu"`, once.
+    fn malformed_sender(&mut self, t: &ScheduledTable<'_>, ok: &mut bool) -> u32 {
+        let key = t.key;
+        match (&t.raw.car, &t.raw.sender) {
+            (Some(c), None) => {
+                self.place(key("car"), c.span());
+                *c.get_ref()
+            }
+            (None, Some(n)) if *n.get_ref() == RawNode::Rsu => RSU_ID,
+            (None, Some(n)) => {
+                let message = format!(
+                    "`sender` names the RSU here (`sender = \"rsu\"`); for a car \
+                     write `car = {}`",
+                    n.get_ref().id()
+                );
+                self.fail(Some(n.span()), &key("sender"), message);
+                *ok = false;
+                0
+            }
+            (Some(_), Some(n)) => {
+                let message = "give the malformed sender once: `car = N` or \
+                               `sender = \"rsu\"`, not both"
+                    .to_string();
+                self.fail(Some(n.span()), &key("sender"), message);
+                *ok = false;
+                0
+            }
+            (None, None) => {
+                let message = "missing key `car` (or `sender = \"rsu\"`): kind \
+                               \"malformed\" needs a sender"
+                    .to_string();
+                self.fail(Some(t.span.clone()), &key("car"), message);
+                *ok = false;
+                0
+            }
+        }
+    }
+}
+
+/// One `[[scheduled]]` table being checked.
+struct ScheduledTable<'a> {
+    raw: &'a RawScheduled,
+    /// The whole table, where a missing key is reported.
+    span: Range<usize>,
+    kind: FaultKind,
+    key: &'a dyn Fn(&str) -> String,
 }
 
 #[cfg(test)]

@@ -201,11 +201,16 @@ pub fn sort_decisions(d: &mut [Decision]) {
     });
 }
 
+/// One receiver's radio: the channel's decisions with their per-link state, and the
+/// decisions of the current tick, gathered for the plant's recording. The RSU and
+/// every vehicle receive through it alike.
 pub struct RadioReceiver {
     id: u32,
     channel: Channel,
     links: LinkStates,
     step_s: f64,
+    /// This tick's decisions, sent to the plant as one sample.
+    decided: Vec<Decision>,
 }
 
 /// A reception to decide: what the receiver read, and where both antennas truly are.
@@ -227,7 +232,39 @@ impl RadioReceiver {
             channel,
             links: LinkStates::new(senders),
             step_s,
+            decided: Vec::new(),
         }
+    }
+
+    /// Room for `n` decisions a tick, reserved now so that the loop never allocates.
+    pub fn with_decisions_per_tick(mut self, n: usize) -> Self {
+        self.decided = Vec::with_capacity(n);
+        self
+    }
+
+    /// Check, then decide: a message that failed its receiver's check (`valid` false)
+    /// is recorded as `malformed` and goes no further (the channel's per-link state
+    /// exists only for real senders); any other is decided by the channel. The
+    /// decision joins the tick's; a delivered message's due tick is returned.
+    pub fn hear(&mut self, valid: bool, h: &Heard) -> Option<u64> {
+        if !valid {
+            self.decided.push(malformed(h, self.id));
+            return None;
+        }
+        let (d, due) = self.receive(h);
+        self.decided.push(d);
+        due
+    }
+
+    /// The tick's decisions in their recorded order ([`sort_decisions`]).
+    pub fn tick_decisions(&mut self) -> &[Decision] {
+        sort_decisions(&mut self.decided);
+        &self.decided
+    }
+
+    /// Forget the tick's decisions (they were sent).
+    pub fn start_tick(&mut self) {
+        self.decided.clear();
     }
 
     pub fn channel(&self) -> &Channel {
@@ -279,6 +316,8 @@ mod check_tests {
     use super::*;
 
     #[test]
+    // A table of malformed messages, one assertion each.
+    #[allow(clippy::too_many_lines)]
     fn malformed_spat_map_and_plan_are_refused_and_corruption_is_always_caught() {
         use crate::msg::{MovementEvent, SPAT_EVENTS};
         let mut events = [MovementEvent::default(); SPAT_EVENTS];

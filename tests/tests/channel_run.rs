@@ -530,6 +530,8 @@ fn coop_under_the_urban_fault_plan_finishes_every_trip() {
 /// under Coop-EAD: each fault drops exactly what it names while it lasts, what it
 /// does not name still arrives, and the run stays safe.
 #[test]
+// One scenario read top to bottom: each fault of the plan and what it drops.
+#[allow(clippy::too_many_lines)]
 fn the_scheduled_outages_example_drops_what_it_names_and_stays_safe() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("outages.mcap");

@@ -27,6 +27,8 @@ fn run_paper_ego(out: &std::path::Path) -> std::process::Output {
 }
 
 #[test]
+// The Core acceptance, read top to bottom: one run, every point asserted on it.
+#[allow(clippy::too_many_lines)]
 fn paper_fleet_under_ego_ead_reproduces_the_paper_and_is_deterministic() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a.mcap");
@@ -178,6 +180,7 @@ fn signal_stops_the_run_cleanly_with_a_valid_recording(sig: i32) {
         std::thread::sleep(Duration::from_millis(10));
     }
     std::thread::sleep(Duration::from_millis(500));
+    // SAFETY: kill(2) takes plain integers and touches no memory of ours.
     unsafe { libc::kill(pid as i32, sig) };
     let start = std::time::Instant::now();
     let status = loop {

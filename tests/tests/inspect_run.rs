@@ -213,6 +213,8 @@ fn chunk_ends(file: &Path) -> Vec<(u64, u64)> {
 }
 
 #[test]
+// One fuzz loop over cuts and damage, every command checked at each.
+#[allow(clippy::too_many_lines)]
 fn files_cut_short_or_damaged_give_every_whole_chunk_and_never_panic() {
     let (coop, _) = recordings();
     let full = ids(&dump_lines(coop, &[]));

@@ -92,6 +92,7 @@ fn no_run_leaves_files_behind_and_a_killed_plant_is_cleaned_up_by_the_next_run()
         std::thread::sleep(Duration::from_millis(10));
     };
     wait_for_recording(&abort, 100_000);
+    // SAFETY: kill(2) takes plain integers and touches no memory of ours.
     unsafe { libc::kill(car as i32, libc::SIGKILL) };
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(1));
@@ -109,6 +110,7 @@ fn no_run_leaves_files_behind_and_a_killed_plant_is_cleaned_up_by_the_next_run()
     let pid = child.id();
     wait_for_recording(&killed_out, 100_000);
     assert_eq!(children_of_run(pid).len(), 17, "the whole fleet runs");
+    // SAFETY: kill(2) takes plain integers and touches no memory of ours.
     unsafe { libc::kill(pid as i32, libc::SIGKILL) };
     child.wait().unwrap();
     let killed = Instant::now();

@@ -42,6 +42,7 @@ fn kill_car_mid_run(child: &Child, car: u32, out: &Path) {
         std::thread::sleep(Duration::from_millis(10));
     };
     wait_for_recording(out, MID_APPROACH_BYTES);
+    // SAFETY: kill(2) takes plain integers and touches no memory of ours.
     unsafe { libc::kill(pid as i32, libc::SIGKILL) };
 }
 
@@ -185,6 +186,7 @@ fn a_killed_rsu_is_recorded_and_the_cars_fall_back_safely() {
         std::thread::sleep(Duration::from_millis(10));
     };
     wait_for_recording(&out, MID_APPROACH_BYTES);
+    // SAFETY: kill(2) takes plain integers and touches no memory of ours.
     unsafe { libc::kill(pid as i32, libc::SIGKILL) };
     let o = wait_out(child);
     assert_eq!(

@@ -82,8 +82,9 @@ fn fleet_of(cars: usize) -> Result<Fleet> {
 /// CPU seconds (user + system) of this process and its reaped children so far.
 fn cpu_s() -> f64 {
     let get = |who| {
-        // SAFETY: rusage is plain data filled by the kernel.
+        // SAFETY: rusage is plain data (integers), for which all zeros is a value.
         let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+        // SAFETY: getrusage only writes the struct it is given, which lives here.
         unsafe { libc::getrusage(who, &mut u) };
         let t = |tv: libc::timeval| tv.tv_sec as f64 + tv.tv_usec as f64 * 1e-6;
         t(u.ru_utime) + t(u.ru_stime)
@@ -228,8 +229,9 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Stri
     if opts.cars.contains(&16) {
         paper_to_the_end(opts, &dir, &mut progress, &mut report)?;
     }
-    // SAFETY: rusage is plain data filled by the kernel.
+    // SAFETY: rusage is plain data (integers), for which all zeros is a value.
     let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: getrusage only writes the struct it is given, which lives here.
     unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
     let _ = writeln!(
         report,
