@@ -232,7 +232,7 @@ impl Rsu {
     /// SPaT every SPaT period, MAP every second.
     fn broadcast_signal(&mut self, tick: &Tick, malformed: bool) -> Result<()> {
         let k = tick.k;
-        if k % self.spat_period == 0 {
+        if k.is_multiple_of(self.spat_period) {
             self.spat_cnt += 1;
             let mut spat = rsu::spat_at(&self.fleet.signal, k, tick.t_s, self.spat_cnt);
             if malformed {
@@ -240,7 +240,7 @@ impl Rsu {
             }
             transport::send_air(&self.ports.spat, self.air, spat, "spat")?;
         }
-        if k % self.map_period == 0 {
+        if k.is_multiple_of(self.map_period) {
             self.map_cnt += 1;
             let mut map = rsu::map_of(&self.fleet, k, self.map_cnt);
             if malformed {

@@ -180,6 +180,55 @@ fn own_lanes(cars: &[SeqCar], params: &PlanParams) -> Vec<Slot> {
 
 /// [`sequence`] with a beam of `beam` partial plans; also says whether the beam was
 /// ever full (if not, the plan is the exact optimum).
+/// A partial plan of [`sequence_within`]: the cars placed so far.
+#[derive(Clone)]
+struct State {
+    last: Vec<f64>,
+    count: Vec<usize>,
+    sum: f64,
+    changes: usize,
+    lane_sum: usize,
+    /// Lane chosen per car, in `order`.
+    choice: Vec<u8>,
+}
+
+impl State {
+    fn by_cost(a: &State, b: &State) -> std::cmp::Ordering {
+        cost_cmp(a.sum, a.changes, a.lane_sum, b.sum, b.changes, b.lane_sum)
+            .then_with(|| a.choice.cmp(&b.choice))
+    }
+
+    /// The lanes of the cars from position `w0` on (the Eq. 14 window).
+    fn window(&self, w0: usize) -> &[u8] {
+        &self.choice[w0..]
+    }
+}
+
+/// Of partial plans with the same Eq. 14 window (`choice[w0..]`), keep those no other
+/// one dominates: one that costs no more and whose every lane is free no later.
+fn prune_dominated(mut next: Vec<State>, w0: usize) -> Vec<State> {
+    next.sort_by(|a, b| {
+        a.window(w0)
+            .cmp(b.window(w0))
+            .then_with(|| State::by_cost(a, b))
+    });
+    let mut kept: Vec<State> = Vec::with_capacity(next.len());
+    let mut group_start = 0;
+    for s in next {
+        if kept.last().is_some_and(|k| k.window(w0) != s.window(w0)) {
+            group_start = kept.len();
+        }
+        // Sorted by cost inside a group: a kept state costs no more than `s`.
+        let dominated = kept[group_start..]
+            .iter()
+            .any(|o| o.last.iter().zip(&s.last).all(|(a, b)| *a <= *b + 1e-9));
+        if !dominated {
+            kept.push(s);
+        }
+    }
+    kept
+}
+
 pub fn sequence_within(
     cars: &[SeqCar],
     obstacles: &[Obstacle],
@@ -196,16 +245,6 @@ pub fn sequence_within(
     });
     let lanes = params.lanes;
 
-    #[derive(Clone)]
-    struct State {
-        last: Vec<f64>,
-        count: Vec<usize>,
-        sum: f64,
-        changes: usize,
-        lane_sum: usize,
-        /// Lane chosen per car, in `order`.
-        choice: Vec<u8>,
-    }
     let mut states = vec![State {
         last: vec![f64::NEG_INFINITY; lanes],
         count: vec![0; lanes],
@@ -253,40 +292,12 @@ pub fn sequence_within(
             }
             None => pos + 1,
         };
-        fn window_of(s: &State, w0: usize) -> &[u8] {
-            &s.choice[w0..]
-        }
-        let by_cost = |a: &State, b: &State| {
-            cost_cmp(a.sum, a.changes, a.lane_sum, b.sum, b.changes, b.lane_sum)
-                .then_with(|| a.choice.cmp(&b.choice))
-        };
-        next.sort_by(|a, b| {
-            window_of(a, w0)
-                .cmp(window_of(b, w0))
-                .then_with(|| by_cost(a, b))
-        });
-        let mut kept: Vec<State> = Vec::with_capacity(next.len());
-        let mut group_start = 0;
-        for s in next {
-            if kept
-                .last()
-                .is_some_and(|k| window_of(k, w0) != window_of(&s, w0))
-            {
-                group_start = kept.len();
-            }
-            // Sorted by cost inside a group: a kept state costs no more than `s`.
-            let dominated = kept[group_start..]
-                .iter()
-                .any(|o| o.last.iter().zip(&s.last).all(|(a, b)| *a <= *b + 1e-9));
-            if !dominated {
-                kept.push(s);
-            }
-        }
+        let mut kept = prune_dominated(next, w0);
         // The bound: beyond `SEQUENCE_BEAM` undominated partial plans, keep the
         // cheapest. Never reached by the paper's clusters (the search is then exact);
         // it keeps a 60-car green on 4 lanes to milliseconds.
         if kept.len() > beam.max(1) {
-            kept.sort_by(by_cost);
+            kept.sort_by(State::by_cost);
             kept.truncate(beam.max(1));
             bounded = true;
         }

@@ -126,6 +126,55 @@ impl CoopController {
             .map_or_else(|| self.ego.planned_arrival_s(), |e| e.planned_arrival_s)
     }
 
+    /// The plan puts the car in another lane: change at constant speed into a safe
+    /// gap, or wait for one behind the planned predecessor.
+    fn lane_change(
+        &mut self,
+        s: &Sensed,
+        plan: &PlanEntry,
+        inbox: &Inbox,
+        d_m: f64,
+        v_lim: f64,
+        mut cmd: Command,
+    ) -> Command {
+        cmd.mode = Mode::LaneChange as u8;
+        let starts = s.changing_lane == 0
+            && self.lane_change_leaves_room_to_stop(s, d_m)
+            && self.lane_change_is_safe(s, plan.lane, inbox);
+        if starts {
+            cmd.target_lane = plan.lane;
+        }
+        if s.changing_lane == 0 && !starts {
+            // Waiting for a gap: line up behind the planned predecessor in the
+            // target lane (Eq. 22, as it will follow it there), so that the gap
+            // its slot needs opens beside us; the safety layers mind our lane.
+            let a = match inbox.bsm_of(plan.predecessor_id) {
+                Some(b) if self.age_s(s, b) <= EXTRAPOLATION_LIMIT_S => {
+                    let now = extrapolated(b, self.age_s(s, b), s.k);
+                    self.consensus_accel(s, plan, &now)
+                }
+                _ => 0.0,
+            };
+            let ctx = SafetyContext {
+                gap: GapPolicy::coop(),
+                step_s: self.step_s,
+                v_lim_mps: v_lim,
+                d_m,
+                green: self.plan_guard(s, plan, d_m, inbox),
+            };
+            let mut mode = cmd.mode;
+            cmd.accel_mps2 = crate::safe_accel(a, &mut mode, s, &self.params, &ctx);
+            return cmd;
+        }
+        let p = &self.params;
+        let mut cap = gap_cap(s, p, GapPolicy::coop()).unwrap_or(f64::INFINITY);
+        if emergency_brake_needed(s, p, self.step_s) {
+            cap = -p.d_max_mps2;
+        }
+        cmd.accel_mps2 = cap.min(0.0).clamp(-p.d_max_mps2, p.a_max_mps2);
+        cmd
+    }
+
     pub fn step(&mut self, s: &Sensed, inbox: &Inbox) -> Command {
         let v_cruise = *self.v_cruise_mps.get_or_insert(s.speed_mps);
         let (Some(plan), Some(map), Some(spat)) = (inbox.plan, inbox.map, inbox.spat) else {
@@ -165,42 +214,7 @@ impl CoopController {
 
         // Lane change first (Sec. III.C): at constant speed, into a safe gap only.
         if plan.lane != s.lane || s.changing_lane == 1 {
-            cmd.mode = Mode::LaneChange as u8;
-            let starts = s.changing_lane == 0
-                && self.lane_change_leaves_room_to_stop(s, d_m)
-                && self.lane_change_is_safe(s, plan.lane, inbox);
-            if starts {
-                cmd.target_lane = plan.lane;
-            }
-            if s.changing_lane == 0 && !starts {
-                // Waiting for a gap: line up behind the planned predecessor in the
-                // target lane (Eq. 22, as it will follow it there), so that the gap
-                // its slot needs opens beside us; the safety layers mind our lane.
-                let a = match inbox.bsm_of(plan.predecessor_id) {
-                    Some(b) if self.age_s(s, b) <= EXTRAPOLATION_LIMIT_S => {
-                        let now = extrapolated(b, self.age_s(s, b), s.k);
-                        self.consensus_accel(s, &plan, &now)
-                    }
-                    _ => 0.0,
-                };
-                let ctx = SafetyContext {
-                    gap: GapPolicy::coop(),
-                    step_s: self.step_s,
-                    v_lim_mps: v_lim,
-                    d_m,
-                    green: self.plan_guard(s, &plan, d_m, inbox),
-                };
-                let mut mode = cmd.mode;
-                cmd.accel_mps2 = crate::safe_accel(a, &mut mode, s, &self.params, &ctx);
-                return cmd;
-            }
-            let p = &self.params;
-            let mut cap = gap_cap(s, p, GapPolicy::coop()).unwrap_or(f64::INFINITY);
-            if emergency_brake_needed(s, p, self.step_s) {
-                cap = -p.d_max_mps2;
-            }
-            cmd.accel_mps2 = cap.min(0.0).clamp(-p.d_max_mps2, p.a_max_mps2);
-            return cmd;
+            return self.lane_change(s, &plan, inbox, d_m, v_lim, cmd);
         }
 
         let mut green = self.plan_guard(s, &plan, d_m, inbox);

@@ -130,6 +130,9 @@ struct ByClass<B, S, M, P> {
     plan: HoldBuffer<P>,
 }
 
+/// Messages read from shared memory with their radio header, not yet decided.
+type OnAir = ByClass<(TxMeta, Bsm), (TxMeta, Spat), (TxMeta, Map), (TxMeta, PlanEntry)>;
+
 /// The car's on-board unit: its radio, the inbox of what it heard, its controller and
 /// its BSM. One [`Obu::tick`] is [`read_air`](Obu::read_air),
 /// [`decide`](Obu::decide), [`deliver`](Obu::deliver), the controller's step and
@@ -147,7 +150,7 @@ struct Obu {
     /// What arrived in shared memory but is not yet on the air for us: a message sent
     /// in tick k is decided in tick k + 1, whichever tick we happened to read it in,
     /// so decisions (and the recording) do not depend on scheduling.
-    on_air: ByClass<(TxMeta, Bsm), (TxMeta, Spat), (TxMeta, Map), (TxMeta, PlanEntry)>,
+    on_air: OnAir,
     /// Delivered, waiting for their delivery tick.
     delivered: ByClass<Bsm, Spat, Map, PlanEntry>,
     inbox: Inbox,
@@ -321,7 +324,7 @@ impl Obu {
 
     /// The BSM every BSM period while the trip lasts, and the command for this tick.
     fn send(&mut self, tick: &Tick, sensed: &Sensed, cmd: Command, planned_s: f64) -> Result<()> {
-        if tick.k % self.bsm_period == 0 && sensed.finished == 0 {
+        if tick.k.is_multiple_of(self.bsm_period) && sensed.finished == 0 {
             self.msg_cnt += 1;
             let mut bsm = bsm_of(sensed, &self.params, self.msg_cnt, planned_s);
             let true_x_m = bsm.x_m;

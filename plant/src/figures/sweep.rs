@@ -620,6 +620,10 @@ fn padded(lo: f64, hi: f64, frac: f64, min_span: f64) -> (f64, f64) {
 
 /// One metric against the key; `root` is the whole image, for text placed at
 /// absolute pixels.
+// One plotters chart drawn in one pass: its coordinate system, mesh, series, the
+// d_safe line and the labels placed in its pixels. Split, every piece would take the
+// chart context and its coordinate spec; the sequence reads better whole.
+#[allow(clippy::too_many_lines)]
 fn line_panel(root: &Area, panel: &Area, table: &Table, metric: Metric, key: &str) -> Result<()> {
     let xs = &table.values[0];
     let (x0, x1) = padded(xs[0], xs[xs.len() - 1], 0.05, 1.0);
@@ -858,6 +862,8 @@ fn heat_figure(root: &Area, table: &Table, policy: usize, scales: &[Scale; 4]) -
 
 /// One heat map and its colour bar; `root` is the whole image, for text drawn at
 /// absolute pixels outside the plotting area.
+// One plotters chart drawn in one pass, as `line_panel` (same reason).
+#[allow(clippy::too_many_lines)]
 fn heat_panel(
     root: &Area,
     panel: &Area,

@@ -15,6 +15,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, anyhow, bail};
 use serde_json::{Value, json};
 use shared::emissions::EmissionClass;
+use shared::fleet::Fleet;
 use shared::msg::Mode;
 
 use crate::inspect::metrics;
@@ -169,24 +170,7 @@ fn export_streaming(recording: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let lanes = &fleet.road.lanes;
     let stop_line_m = fleet.road.stop_line_m;
-    let mut index: BTreeMap<u32, usize> = BTreeMap::new();
-    let mut cars: Vec<CarOut> = Vec::with_capacity(fleet.cars.len());
-    for (i, c) in fleet.cars.iter().enumerate() {
-        let path = dir.join(csv_name(c.id));
-        let file = File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-        let mut out = BufWriter::new(file);
-        writeln!(out, "{CSV_HEADER}").with_context(|| format!("writing {}", path.display()))?;
-        index.insert(c.id, i);
-        cars.push(CarOut {
-            id: c.id,
-            path,
-            out,
-            pending: None,
-            cmd: None,
-            last_k: None,
-            done: false,
-        });
-    }
+    let (index, mut cars) = open_car_files(&fleet, dir)?;
 
     crate::recording::reader::for_each(recording, |item| {
         let crate::recording::reader::Item::Message(msg) = item else {
@@ -259,6 +243,36 @@ fn export_streaming(recording: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
         written.push(car.path);
     }
 
+    let path = write_emissions(&fleet, &m, dir)?;
+    written.push(path);
+    Ok(written)
+}
+
+/// One CSV per car, its header written; and car id -> index in the fleet.
+fn open_car_files(fleet: &Fleet, dir: &Path) -> Result<(BTreeMap<u32, usize>, Vec<CarOut>)> {
+    let mut index: BTreeMap<u32, usize> = BTreeMap::new();
+    let mut cars: Vec<CarOut> = Vec::with_capacity(fleet.cars.len());
+    for (i, c) in fleet.cars.iter().enumerate() {
+        let path = dir.join(csv_name(c.id));
+        let file = File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+        let mut out = BufWriter::new(file);
+        writeln!(out, "{CSV_HEADER}").with_context(|| format!("writing {}", path.display()))?;
+        index.insert(c.id, i);
+        cars.push(CarOut {
+            id: c.id,
+            path,
+            out,
+            pending: None,
+            cmd: None,
+            last_k: None,
+            done: false,
+        });
+    }
+    Ok((index, cars))
+}
+
+/// `emissions.json`: each car's trip fuel and CO2 with its emission class.
+fn write_emissions(fleet: &Fleet, m: &metrics::Metrics, dir: &Path) -> Result<PathBuf> {
     let mut totals = serde_json::Map::new();
     let mut classes = Vec::with_capacity(fleet.cars.len());
     for c in &fleet.cars {
@@ -286,8 +300,7 @@ fn export_streaming(recording: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
     let mut text = serde_json::to_string_pretty(&doc)?;
     text.push('\n');
     std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
-    written.push(path);
-    Ok(written)
+    Ok(path)
 }
 
 #[cfg(test)]

@@ -143,6 +143,12 @@ struct Acc {
     cross: Option<(f64, Option<u32>, bool)>,
 }
 
+/// A message as JSON (the slow path: plan entries and events are few).
+fn decode(msg: &mcap::Message<'_>) -> Result<Value> {
+    serde_json::from_slice(&msg.data)
+        .with_context(|| format!("decoding a message on {}", msg.channel.topic))
+}
+
 fn f(v: &Value, key: &str) -> Option<f64> {
     v.get(key).and_then(Value::as_f64)
 }
@@ -249,127 +255,124 @@ impl Pass {
     }
 
     fn message(&mut self, msg: &mcap::Message<'_>) -> Result<()> {
-        let Self {
-            fleet,
-            step_s,
-            index,
-            acc,
-            classes,
-            collisions,
-            red,
-            sent,
-            receptions,
-            latency_ticks,
-            dropped,
-            last_ns,
-            ..
-        } = self;
-        let step_s = *step_s;
-        *last_ns = (*last_ns).max(msg.log_time);
+        self.last_ns = self.last_ns.max(msg.log_time);
         let topic = msg.channel.topic.as_str();
-        let decode = || -> Result<Value> {
-            serde_json::from_slice(&msg.data)
-                .with_context(|| format!("decoding a message on {topic}"))
-        };
         if let Some(rest) = topic.strip_prefix("/vehicle/") {
-            let Some((id, kind)) = rest.split_once('/') else {
-                return Ok(());
-            };
-            let Some(&i) = id.parse::<u32>().ok().and_then(|id| index.get(&id)) else {
-                return Ok(());
-            };
-            match kind {
-                "sensed" => {
-                    if acc[i].finished {
-                        return Ok(());
-                    }
-                    // Most of a recording: read only the fields used, by the fast path
-                    // when the message is as the recorder writes it.
-                    let v = match SensedFields::scan(&msg.data) {
-                        Some(v) => v,
-                        None => serde_json::from_slice(&msg.data)
-                            .with_context(|| format!("decoding a message on {topic}"))?,
-                    };
-                    sensed(&mut acc[i], &v, &fleet.cars[i].params, &classes[i], step_s)
-                }
-                "bsm" => *sent += 1,
-                _ => {}
-            }
-            return Ok(());
+            return self.vehicle_message(rest, msg);
         }
         match topic {
-            topic::SPAT | topic::MAP => *sent += 1,
-            topic::PLAN => {
-                let v = decode()?;
-                let car = v["id"].as_u64().unwrap_or(0) as u32;
-                if let Some(&i) = index.get(&car)
-                    && acc[i].cross.is_none()
-                {
-                    let role = match v["role"].as_u64() {
-                        Some(0) => "cluster_leader",
-                        Some(1) => "string_leader",
-                        _ => "follower",
-                    };
-                    let lane = v["lane"].as_u64().unwrap_or(0) as usize;
-                    acc[i].plan = Some(PlannedSlot {
-                        plan_id: v["plan_id"].as_u64().unwrap_or(0) as u32,
-                        cluster: v["cluster"].as_u64().unwrap_or(0) as u32,
-                        role: role.to_string(),
-                        lane: fleet.road.lanes.get(lane).cloned().unwrap_or_default(),
-                        seq: v["seq"].as_u64().unwrap_or(0) as u32,
-                        arrival_s: f(&v, "planned_arrival_s").unwrap_or(f64::NAN),
-                        discharge: v["discharge"].as_u64() == Some(1),
-                    });
+            topic::SPAT | topic::MAP => self.sent += 1,
+            topic::PLAN => self.plan_entry(&decode(msg)?),
+            topic::DECISIONS => self.decisions(msg)?,
+            topic::EVENTS => self.event(&decode(msg)?),
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// `/vehicle/<id>/<kind>`: a car's sensing (most of a recording) or a BSM sent.
+    fn vehicle_message(&mut self, rest: &str, msg: &mcap::Message<'_>) -> Result<()> {
+        let Some((id, kind)) = rest.split_once('/') else {
+            return Ok(());
+        };
+        let Some(&i) = id.parse::<u32>().ok().and_then(|id| self.index.get(&id)) else {
+            return Ok(());
+        };
+        match kind {
+            "sensed" => {
+                if self.acc[i].finished {
+                    return Ok(());
                 }
-            }
-            topic::DECISIONS => {
-                let v = match DecisionFields::scan(&msg.data) {
+                // Most of a recording: read only the fields used, by the fast path
+                // when the message is as the recorder writes it.
+                let v = match SensedFields::scan(&msg.data) {
                     Some(v) => v,
                     None => serde_json::from_slice(&msg.data)
-                        .with_context(|| format!("decoding a message on {topic}"))?,
+                        .with_context(|| format!("decoding a message on {}", msg.channel.topic))?,
                 };
-                if v.delivered.len() != v.reason.len() || v.delivered.len() != v.latency_ticks.len()
-                {
-                    bail!("a message on {topic} has columns of different lengths");
-                }
-                for ((&delivered, &reason), &latency) in
-                    v.delivered.iter().zip(&v.reason).zip(&v.latency_ticks)
-                {
-                    *receptions += 1;
-                    if delivered == 1 {
-                        *latency_ticks.entry(latency).or_insert(0) += 1;
-                    } else {
-                        let name = shared::radio::reason_of(reason)
-                            .map_or("unknown".to_string(), |r| r.as_str().to_string());
-                        *dropped.entry(name).or_insert(0) += 1;
-                    }
+                let params = &self.fleet.cars[i].params;
+                sensed(&mut self.acc[i], &v, params, &self.classes[i], self.step_s)
+            }
+            "bsm" => self.sent += 1,
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// A plan entry: the slot a car was last planned, until it crosses.
+    fn plan_entry(&mut self, v: &Value) {
+        let car = v["id"].as_u64().unwrap_or(0) as u32;
+        let Some(&i) = self.index.get(&car) else {
+            return;
+        };
+        if self.acc[i].cross.is_some() {
+            return;
+        }
+        let role = match v["role"].as_u64() {
+            Some(0) => "cluster_leader",
+            Some(1) => "string_leader",
+            _ => "follower",
+        };
+        let lane = v["lane"].as_u64().unwrap_or(0) as usize;
+        self.acc[i].plan = Some(PlannedSlot {
+            plan_id: v["plan_id"].as_u64().unwrap_or(0) as u32,
+            cluster: v["cluster"].as_u64().unwrap_or(0) as u32,
+            role: role.to_string(),
+            lane: self.fleet.road.lanes.get(lane).cloned().unwrap_or_default(),
+            seq: v["seq"].as_u64().unwrap_or(0) as u32,
+            arrival_s: f(v, "planned_arrival_s").unwrap_or(f64::NAN),
+            discharge: v["discharge"].as_u64() == Some(1),
+        });
+    }
+
+    /// One receiver's decisions of a tick: receptions, latencies, drops by reason.
+    fn decisions(&mut self, msg: &mcap::Message<'_>) -> Result<()> {
+        let topic = msg.channel.topic.as_str();
+        let v = match DecisionFields::scan(&msg.data) {
+            Some(v) => v,
+            None => serde_json::from_slice(&msg.data)
+                .with_context(|| format!("decoding a message on {topic}"))?,
+        };
+        if v.delivered.len() != v.reason.len() || v.delivered.len() != v.latency_ticks.len() {
+            bail!("a message on {topic} has columns of different lengths");
+        }
+        for ((&delivered, &reason), &latency) in
+            v.delivered.iter().zip(&v.reason).zip(&v.latency_ticks)
+        {
+            self.receptions += 1;
+            if delivered == 1 {
+                *self.latency_ticks.entry(latency).or_insert(0) += 1;
+            } else {
+                let name = shared::radio::reason_of(reason)
+                    .map_or("unknown".to_string(), |r| r.as_str().to_string());
+                *self.dropped.entry(name).or_insert(0) += 1;
+            }
+        }
+        Ok(())
+    }
+
+    /// A plant event: collisions, red-light violations, trips finished, crossings.
+    fn event(&mut self, v: &Value) {
+        let car = v["car"].as_u64().unwrap_or(0) as u32;
+        match v["kind"].as_str() {
+            Some("collision") => self.collisions += 1,
+            Some("red_light_violation") => self.red += 1,
+            Some("trip_finished") => {
+                if let Some(&i) = self.index.get(&car) {
+                    self.acc[i].trip_finished = true;
                 }
             }
-            topic::EVENTS => {
-                let v = decode()?;
-                let car = v["car"].as_u64().unwrap_or(0) as u32;
-                match v["kind"].as_str() {
-                    Some("collision") => *collisions += 1,
-                    Some("red_light_violation") => *red += 1,
-                    Some("trip_finished") => {
-                        if let Some(&i) = index.get(&car) {
-                            acc[i].trip_finished = true;
-                        }
-                    }
-                    Some("crossing") => {
-                        if let Some(&i) = index.get(&car) {
-                            let gi = v["green_index"].as_u64().map(|g| g as u32);
-                            let yellow = v["state"].as_str() == Some("yellow");
-                            acc[i].cross = Some((f(&v, "t_s").unwrap_or(f64::NAN), gi, yellow));
-                            acc[i].cross_lane = Some(acc[i].lane);
-                        }
-                    }
-                    _ => {}
+            Some("crossing") => {
+                if let Some(&i) = self.index.get(&car) {
+                    let gi = v["green_index"].as_u64().map(|g| g as u32);
+                    let yellow = v["state"].as_str() == Some("yellow");
+                    let a = &mut self.acc[i];
+                    a.cross = Some((f(v, "t_s").unwrap_or(f64::NAN), gi, yellow));
+                    a.cross_lane = Some(a.lane);
                 }
             }
             _ => {}
         }
-        Ok(())
     }
 
     fn finish(self) -> Metrics {
@@ -418,29 +421,7 @@ impl Pass {
                 plan: a.plan.clone(),
             })
             .collect();
-        let n = vehicles.len().max(1) as f64;
-        let fold_max = |g: fn(&VehicleMetrics) -> f64| vehicles.iter().map(g).fold(0.0, f64::max);
-        let mean = |g: fn(&VehicleMetrics) -> f64| vehicles.iter().map(g).sum::<f64>() / n;
-        let totals = Totals {
-            crossed_first_green: vehicles.iter().filter(|v| v.green_index == Some(0)).count()
-                as u32,
-            crossed_in_yellow: vehicles.iter().filter(|v| v.crossed_in_yellow).count() as u32,
-            collisions,
-            red_light_violations: red,
-            min_gap_m: vehicles.iter().filter_map(|v| v.min_gap_m).reduce(f64::min),
-            energy_kj: mean(|v| v.energy_kj),
-            tractive_energy_kj: mean(|v| v.tractive_energy_kj),
-            fuel_g: mean(|v| v.fuel_g),
-            co2_g: mean(|v| v.co2_g),
-            co_g: mean(|v| v.co_g),
-            hc_g: mean(|v| v.hc_g),
-            nox_g: mean(|v| v.nox_g),
-            pm_g: mean(|v| v.pm_g),
-            max_speed_mps: fold_max(|v| v.max_speed_mps),
-            max_abs_accel_mps2: fold_max(|v| v.max_abs_accel_mps2),
-            max_abs_jerk_mps3: fold_max(|v| v.max_abs_jerk_mps3),
-            finished: vehicles.iter().filter(|v| v.finished).count() as u32,
-        };
+        let totals = totals_of(&vehicles, collisions, red);
         let delivered: u64 = latency_ticks.values().sum();
         let latency_sum_ms: f64 = latency_ticks
             .iter()
@@ -639,6 +620,32 @@ fn percentile_ticks(hist: &BTreeMap<u64, u64>, q: f64) -> u64 {
         }
     }
     0
+}
+
+/// The fleet's totals: cars through the first green, safety figures, means per car.
+fn totals_of(vehicles: &[VehicleMetrics], collisions: u32, red: u32) -> Totals {
+    let n = vehicles.len().max(1) as f64;
+    let fold_max = |g: fn(&VehicleMetrics) -> f64| vehicles.iter().map(g).fold(0.0, f64::max);
+    let mean = |g: fn(&VehicleMetrics) -> f64| vehicles.iter().map(g).sum::<f64>() / n;
+    Totals {
+        crossed_first_green: vehicles.iter().filter(|v| v.green_index == Some(0)).count() as u32,
+        crossed_in_yellow: vehicles.iter().filter(|v| v.crossed_in_yellow).count() as u32,
+        collisions,
+        red_light_violations: red,
+        min_gap_m: vehicles.iter().filter_map(|v| v.min_gap_m).reduce(f64::min),
+        energy_kj: mean(|v| v.energy_kj),
+        tractive_energy_kj: mean(|v| v.tractive_energy_kj),
+        fuel_g: mean(|v| v.fuel_g),
+        co2_g: mean(|v| v.co2_g),
+        co_g: mean(|v| v.co_g),
+        hc_g: mean(|v| v.hc_g),
+        nox_g: mean(|v| v.nox_g),
+        pm_g: mean(|v| v.pm_g),
+        max_speed_mps: fold_max(|v| v.max_speed_mps),
+        max_abs_accel_mps2: fold_max(|v| v.max_abs_accel_mps2),
+        max_abs_jerk_mps3: fold_max(|v| v.max_abs_jerk_mps3),
+        finished: vehicles.iter().filter(|v| v.finished).count() as u32,
+    }
 }
 
 /// Human-readable result table, one row per car.

@@ -180,6 +180,10 @@ pub fn for_each(
     })
 }
 
+// One loop over the sans-io reader's events (feed it, take a record, tell where a
+// broken file stops): its state (bytes fed, end of file, last log time, past the data
+// section) is read and written by every arm, so it stays in one function.
+#[allow(clippy::too_many_lines)]
 fn for_each_unnamed(
     path: &Path,
     mut on_item: impl FnMut(Item<'_>) -> anyhow::Result<bool>,
