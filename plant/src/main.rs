@@ -5,9 +5,9 @@ use std::process::ExitCode;
 mod cli;
 
 /// Counts heap allocations per thread, to check the lockstep loop allocates nothing
-/// per tick (`shared::alloc_count`).
+/// per tick (`transport::alloc_count`).
 #[global_allocator]
-static ALLOC: shared::alloc_count::CountingAlloc = shared::alloc_count::CountingAlloc;
+static ALLOC: transport::alloc_count::CountingAlloc = transport::alloc_count::CountingAlloc;
 
 fn main() -> ExitCode {
     match cli::run(cli::parse()) {

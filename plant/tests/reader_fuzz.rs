@@ -33,7 +33,7 @@ const EXTREMES: [u64; 8] = [
     u64::MAX,
 ];
 
-use shared::xorshift::XorShift64 as Rng;
+use shared::rng::XorShift64 as Rng;
 
 fn corpus() -> Vec<(PathBuf, Vec<u8>)> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/corpus/mcap");

@@ -11,12 +11,12 @@ use shared::msg::{AirBsm, Bsm, Decision, Map, MsgClass, PlanEntry, RSU_ID, Spat,
 use shared::policy::Policy;
 use shared::radio::{Heard, RadioReceiver};
 use shared::signal::GreenWindow;
-use shared::transport::{self, Domain, Lockstep, Pub, Role, RunServices, RunSize, Sub, TickWait};
+use transport::{Domain, Lockstep, Pub, Role, RunServices, RunSize, Sub, TickWait};
 
 /// Counts heap allocations per thread, to check the lockstep loop allocates nothing
-/// per tick (`shared::alloc_count`).
+/// per tick (`transport::alloc_count`).
 #[global_allocator]
-static ALLOC: shared::alloc_count::CountingAlloc = shared::alloc_count::CountingAlloc;
+static ALLOC: transport::alloc_count::CountingAlloc = transport::alloc_count::CountingAlloc;
 
 #[derive(Parser, Debug)]
 struct Args {
@@ -47,7 +47,7 @@ struct Args {
 const WINDOWS_AHEAD: usize = 8;
 
 fn main() -> Result<()> {
-    shared::transport::private_files_from_now_on();
+    transport::private_files_from_now_on();
     let args = Args::parse();
     let fleet = Fleet::from_file(&args.fleet).map_err(|e| anyhow!("{e}"))?;
     let domain = Domain::new(&args.run_id)?;
@@ -66,7 +66,7 @@ fn main() -> Result<()> {
         None => FaultPlan::ideal(),
     };
     let mut rsu = Rsu::new(&args, fleet, faults, ports);
-    let mut allocs = shared::alloc_count::TickAllocs::from_env("rsu");
+    let mut allocs = transport::alloc_count::TickAllocs::from_env("rsu");
     // Stop tick or an orphaned child: leave the loop, drop the ports, exit.
     while let TickWait::Tick(tick) = lockstep.wait_tick()? {
         let replanned = rsu.tick(&tick)?;

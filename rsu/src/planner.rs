@@ -1092,7 +1092,7 @@ mod tests {
         best
     }
 
-    use shared::xorshift::XorShift64 as Rng;
+    use shared::rng::XorShift64 as Rng;
 
     #[test]
     fn sequencing_is_optimal_against_exhaustive_search() {

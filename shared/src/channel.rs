@@ -31,8 +31,10 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::faults::Reception;
 use crate::faults::{FaultPlan, Jitter, Latency};
-use crate::msg::{MsgClass, RSU_ID};
+use crate::msg::MsgClass;
+use crate::rng::{counter_hash, splitmix_at, standard_normal, unit_f64};
 
 /// Why the channel dropped a message at a receiver. The discriminants are stable
 /// (`reason as u8`).
@@ -97,27 +99,6 @@ pub enum Outcome {
 impl Outcome {
     pub fn is_delivered(&self) -> bool {
         matches!(self, Outcome::Delivered { .. })
-    }
-}
-
-/// One reception to decide.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Reception {
-    pub class: MsgClass,
-    pub sender: u32,
-    pub receiver: u32,
-    /// The message's sequence number (BSM/SPaT/MAP msgCnt, plan revision).
-    pub seq: u32,
-    /// True distance between the antennas at send time, m.
-    pub distance_m: f64,
-    /// Sim time of the tick the message was sent in, s.
-    pub sent_t_s: f64,
-}
-
-impl Reception {
-    /// Whether the sender or the receiver is the RSU.
-    pub fn is_v2i(&self) -> bool {
-        self.sender == RSU_ID || self.receiver == RSU_ID
     }
 }
 
@@ -484,42 +465,6 @@ fn ln_gamma(x: f64) -> f64 {
     0.5 * (2.0 * PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
 }
 
-// ---------------------------------------------------------------------------------
-// Counter-based randomness: no generator state, every draw a hash of its inputs.
-
-const GOLDEN: u64 = 0x9e37_79b9_7f4a_7c15;
-
-/// SplitMix64's finaliser (Steele, Lea and Flood 2014): a bijective 64-bit mix.
-fn mix64(mut z: u64) -> u64 {
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
-/// A 64-bit hash of a sequence of words: each word is added to the running state
-/// with SplitMix64's increment and mixed.
-pub fn counter_hash(words: &[u64]) -> u64 {
-    words.iter().fold(GOLDEN, |h, &w| {
-        mix64(h.wrapping_add(GOLDEN).wrapping_add(mix64(w)))
-    })
-}
-
-/// The `stream`-th output of SplitMix64 started at `base`: independent draws of one
-/// reception.
-pub(crate) fn splitmix_at(base: u64, stream: u64) -> u64 {
-    mix64(base.wrapping_add(stream.wrapping_mul(GOLDEN)))
-}
-
-/// A uniform draw in [0, 1) from the top 53 bits.
-pub(crate) fn unit_f64(h: u64) -> f64 {
-    (h >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-}
-
-/// A standard normal draw from two uniforms in [0, 1) (Box-Muller).
-pub(crate) fn standard_normal(u1: f64, u2: f64) -> f64 {
-    (-2.0 * (1.0 - u1).ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-}
-
 /// Receiver-side hold buffer: messages that arrived in shared memory but are not yet
 /// due. Capacity is fixed at start so holding costs no allocation per tick.
 #[derive(Debug)]
@@ -569,6 +514,7 @@ impl<T: Copy> HoldBuffer<T> {
 mod tests {
     use super::*;
     use crate::faults::{Burst, Fault, Scheduled};
+    use crate::msg::RSU_ID;
 
     const STEP: f64 = 0.01;
 

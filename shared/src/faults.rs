@@ -24,9 +24,9 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
-use crate::channel::{Reception, counter_hash, splitmix_at, standard_normal, unit_f64};
-use crate::input::{InputError, line_column, toml_error};
+use crate::input::{Bound, Checker, InputError, toml_error, unit_of};
 use crate::msg::{MsgClass, RSU_ID};
+use crate::rng::{counter_hash, splitmix_at, standard_normal, unit_f64};
 
 /// Latency of the ideal channel, ms: one 10 ms plant step, which with the 50 ms
 /// actuator delay makes Table I's 60 ms.
@@ -305,6 +305,27 @@ impl Fault {
     }
 }
 
+/// One reception to decide.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reception {
+    pub class: MsgClass,
+    pub sender: u32,
+    pub receiver: u32,
+    /// The message's sequence number (BSM/SPaT/MAP msgCnt, plan revision).
+    pub seq: u32,
+    /// True distance between the antennas at send time, m.
+    pub distance_m: f64,
+    /// Sim time of the tick the message was sent in, s.
+    pub sent_t_s: f64,
+}
+
+impl Reception {
+    /// Whether the sender or the receiver is the RSU.
+    pub fn is_v2i(&self) -> bool {
+        self.sender == RSU_ID || self.receiver == RSU_ID
+    }
+}
+
 /// The kinds of scheduled fault, as the file names them (`kind = "link_down"`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FaultKind {
@@ -425,12 +446,7 @@ impl FaultPlan {
     /// Parses and validates a fault plan's text. `file` names the file in messages.
     pub fn from_toml_str(text: &str, file: &str) -> Result<FaultPlan, FaultPlanError> {
         let raw: RawPlan = toml::from_str(text).map_err(|e| toml_error(&e, text, file))?;
-        let mut checker = Checker {
-            text,
-            file,
-            errors: Vec::new(),
-            places: Vec::new(),
-        };
+        let mut checker = Checker::new(text, file);
         let mut plan = checker.plan(raw);
         match checker.first_error() {
             Some(error) => Err(error),
@@ -1111,87 +1127,7 @@ impl From<FaultPlan> for RawPlan {
 // ---------------------------------------------------------------------------------
 // Semantic checks.
 
-/// What a number must be, beyond finite.
-#[derive(Clone, Copy)]
-enum Bound {
-    Any,
-    Positive,
-    NonNegative,
-    /// In [0, 1].
-    Probability,
-    /// Nakagami m >= 0.5.
-    NakagamiM,
-}
-
-impl Bound {
-    fn problem(self, v: f64, unit: &str) -> Option<String> {
-        if !v.is_finite() {
-            return Some(format!("must be a finite number, got {v}"));
-        }
-        match self {
-            Bound::Positive if v <= 0.0 => Some(format!("must be greater than 0, got {v}{unit}")),
-            Bound::NonNegative if v < 0.0 => Some(format!("must not be negative, got {v}{unit}")),
-            Bound::Probability if !(0.0..=1.0).contains(&v) => {
-                Some(format!("must be a probability between 0 and 1, got {v}"))
-            }
-            Bound::NakagamiM if v < 0.5 => Some(format!(
-                "must be at least 0.5 (the Nakagami shape parameter), got {v}"
-            )),
-            _ => None,
-        }
-    }
-}
-
-/// The unit of a key, from its suffix, with a leading space.
-fn unit_of(key: &str) -> &'static str {
-    if key.ends_with("_ms") {
-        " ms"
-    } else if key.ends_with("_m") {
-        " m"
-    } else if key.ends_with("_s") {
-        " s"
-    } else {
-        ""
-    }
-}
-
-struct Checker<'a> {
-    text: &'a str,
-    file: &'a str,
-    errors: Vec<FaultPlanError>,
-    places: Vec<(String, usize, usize)>,
-}
-
 impl Checker<'_> {
-    fn fail(&mut self, span: Option<Range<usize>>, key: &str, message: String) {
-        let error = FaultPlanError::at(self.text, self.file, span, Some(key.to_string()), message);
-        self.errors.push(error);
-    }
-
-    fn first_error(&mut self) -> Option<FaultPlanError> {
-        let place = |e: &FaultPlanError| (e.line.unwrap_or(usize::MAX), e.column.unwrap_or(0));
-        self.errors.sort_by_key(place);
-        (!self.errors.is_empty()).then(|| self.errors.remove(0))
-    }
-
-    fn place(&mut self, key: String, span: Range<usize>) {
-        let (line, column) = line_column(self.text, span.start);
-        self.places.push((key, line, column));
-    }
-
-    /// Checks that `value` is finite and within `bound`; returns the value.
-    fn number(&mut self, key: &str, value: &Spanned<f64>, bound: Bound) -> f64 {
-        let v = *value.get_ref();
-        if let Some(message) = bound.problem(v, unit_of(key)) {
-            self.fail(Some(value.span()), key, message);
-        }
-        v
-    }
-
-    fn opt_number(&mut self, key: &str, value: &Option<Spanned<f64>>, bound: Bound) -> Option<f64> {
-        value.as_ref().map(|v| self.number(key, v, bound))
-    }
-
     fn plan(&mut self, raw: RawPlan) -> FaultPlan {
         let mut plan = FaultPlan::ideal();
         if let Some(r) = &raw.range {

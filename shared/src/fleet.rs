@@ -16,13 +16,12 @@
 //! file is reported. Syntax, unknown keys, wrong types and missing keys are caught by
 //! toml and serde; their byte span is mapped back to a key path here.
 
-use std::ops::Range;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
-use crate::input::{InputError, line_column, toml_error};
+use crate::input::{Bound, Checker, InputError, line_column, toml_error};
 use crate::signal::{Phase, PhaseState, SignalPlan};
 
 /// The paper's fleet (Tables I and II), embedded so that a first run needs no file.
@@ -158,11 +157,7 @@ impl Fleet {
     /// Parses and validates a fleet file's text. `file` names the file in messages.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Fleet, FleetError> {
         let raw: RawFleet = toml::from_str(text).map_err(|e| toml_error(&e, text, file))?;
-        let mut checker = Checker {
-            text,
-            file,
-            errors: Vec::new(),
-        };
+        let mut checker = Checker::new(text, file);
         let fleet = checker.fleet(raw);
         match checker.first_error() {
             Some(error) => Err(error),
@@ -289,14 +284,6 @@ struct RawParams {
     gear_ratio_per_m: Option<Spanned<f64>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     emission_class: Option<Spanned<String>>,
-}
-
-/// What a number must be, beyond finite.
-#[derive(Clone, Copy)]
-enum Bound {
-    Any,
-    Positive,
-    NonNegative,
 }
 
 impl RawParams {
@@ -444,58 +431,11 @@ impl From<Fleet> for FleetFile {
 // ---------------------------------------------------------------------------------
 // Semantic checks.
 
-/// Collects every semantic error with its position; the one earliest in the file wins.
-/// Checks that depend on other values (speed against the limit, overlaps) only run
-/// when those values are valid, so a reported error is never a consequence of another.
-struct Checker<'a> {
-    text: &'a str,
-    file: &'a str,
-    errors: Vec<FleetError>,
-}
-
 impl Checker<'_> {
-    fn fail(&mut self, span: Option<Range<usize>>, key: &str, message: String) {
-        let error = FleetError::at(self.text, self.file, span, Some(key.to_string()), message);
-        self.errors.push(error);
-    }
-
-    fn first_error(&mut self) -> Option<FleetError> {
-        // Errors without a place ("no cars") come last.
-        let place = |e: &FleetError| (e.line.unwrap_or(usize::MAX), e.column.unwrap_or(0));
-        self.errors.sort_by_key(place);
-        (!self.errors.is_empty()).then(|| self.errors.remove(0))
-    }
-
-    /// Checks that `value` is finite and within `bound`; returns whether it is.
-    fn number(&mut self, key: &str, value: &Spanned<f64>, bound: Bound) -> bool {
-        let v = *value.get_ref();
-        let unit = unit_of(key);
-        let problem = if !v.is_finite() {
-            Some(format!("must be a finite number, got {v}"))
-        } else {
-            match bound {
-                Bound::Positive if v <= 0.0 => {
-                    Some(format!("must be greater than 0, got {v}{unit}"))
-                }
-                Bound::NonNegative if v < 0.0 => {
-                    Some(format!("must not be negative, got {v}{unit}"))
-                }
-                _ => None,
-            }
-        };
-        match problem {
-            Some(message) => {
-                self.fail(Some(value.span()), key, message);
-                false
-            }
-            None => true,
-        }
-    }
-
     fn params(&mut self, prefix: &str, raw: &RawParams) -> bool {
         let mut ok = true;
         for (name, value, bound) in raw.numbers() {
-            ok &= self.number(&format!("{prefix}.{name}"), value, bound);
+            ok &= self.check(&format!("{prefix}.{name}"), value, bound);
         }
         if let Some(class) = &raw.emission_class
             && let Err(e) = crate::emissions::EmissionClass::by_name(class.get_ref().trim())
@@ -551,19 +491,19 @@ impl Checker<'_> {
                 self.fail(Some(lane.span()), &key, message);
             }
         }
-        self.number(
+        self.check(
             "road.speed_limit_mps",
             &raw.speed_limit_mps,
             Bound::Positive,
         );
-        self.number("road.stop_line_m", &raw.stop_line_m, Bound::Any);
-        self.number(
+        self.check("road.stop_line_m", &raw.stop_line_m, Bound::Any);
+        self.check(
             "road.exit_distance_m",
             &raw.exit_distance_m,
             Bound::Positive,
         );
-        self.number("road.lane_width_m", &raw.lane_width_m, Bound::Positive);
-        self.number("road.lane_change_s", &raw.lane_change_s, Bound::Positive);
+        self.check("road.lane_width_m", &raw.lane_width_m, Bound::Positive);
+        self.check("road.lane_change_s", &raw.lane_change_s, Bound::Positive);
         Road {
             lanes: lanes.iter().map(|l| l.get_ref().clone()).collect(),
             speed_limit_mps: *raw.speed_limit_mps.get_ref(),
@@ -577,7 +517,7 @@ impl Checker<'_> {
     fn signal(&mut self, raw: &RawSignal) -> SignalPlan {
         let offset_s = match &raw.offset_s {
             Some(offset) => {
-                self.number("signal.offset_s", offset, Bound::Any);
+                self.check("signal.offset_s", offset, Bound::Any);
                 *offset.get_ref()
             }
             None => 0.0,
@@ -602,7 +542,7 @@ impl Checker<'_> {
         }
         for (i, phase) in phases.iter().enumerate() {
             let key = format!("signal.phases[{i}].duration_s");
-            self.number(&key, &phase.duration_s, Bound::Positive);
+            self.check(&key, &phase.duration_s, Bound::Positive);
         }
         SignalPlan {
             offset_s,
@@ -665,7 +605,7 @@ impl Checker<'_> {
             }
             let speed_key = format!("car[{i}].speed_mps");
             let speed = *rc.speed_mps.get_ref();
-            if self.number(&speed_key, &rc.speed_mps, Bound::NonNegative)
+            if self.check(&speed_key, &rc.speed_mps, Bound::NonNegative)
                 && limit_ok
                 && speed > limit
             {
@@ -674,7 +614,7 @@ impl Checker<'_> {
             }
             let distance = *rc.distance_m.get_ref();
             if !distance.is_finite() {
-                self.number(&format!("car[{i}].distance_m"), &rc.distance_m, Bound::Any);
+                self.check(&format!("car[{i}].distance_m"), &rc.distance_m, Bound::Any);
             } else if distance <= 0.0 {
                 let message = format!(
                     "must be greater than 0, got {distance} m: distance_m is from the front \
@@ -745,31 +685,10 @@ impl Checker<'_> {
     }
 }
 
-/// The unit of a key, from its suffix (`_mps2` is m/s^2), with a leading space; empty
-/// for dimensionless keys.
-fn unit_of(key: &str) -> &'static str {
-    // Longest suffixes first: `_n_per_mps2` also ends in `_mps2`, `_per_m` in `_m`.
-    const UNITS: [(&str, &str); 10] = [
-        ("_n_per_mps2", " N/(m/s)^2"),
-        ("_n_per_mps", " N/(m/s)"),
-        ("_per_m", " 1/m"),
-        ("_mps3", " m/s^3"),
-        ("_mps2", " m/s^2"),
-        ("_mps", " m/s"),
-        ("_kg", " kg"),
-        ("_n", " N"),
-        ("_m", " m"),
-        ("_s", " s"),
-    ];
-    UNITS
-        .iter()
-        .find(|(suffix, _)| key.ends_with(suffix))
-        .map_or("", |(_, unit)| unit)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::input::unit_of;
 
     /// A small valid fleet; tests break it one line at a time.
     const BASE: &str = r#"# test fleet

@@ -1,5 +1,8 @@
-//! Errors in files a user writes (fleets, fault plans): one shape, naming the file,
-//! the line and column, and the key, and the TOML-span helpers that find them.
+//! The one validation toolkit for the files a user writes (fleets, fault plans): one
+//! error shape naming the file, the line and column, and the key; the TOML-span
+//! helpers that find them; what a number must be ([`Bound`]) and its unit from its
+//! key ([`unit_of`]); and the [`Checker`] that collects every error of a file and
+//! reports the earliest. `fleet.rs` and `faults.rs` add their own checks to it.
 
 use std::fmt;
 use std::ops::Range;
@@ -153,5 +156,127 @@ pub(crate) fn find_in_value(
             find_in_value(item, &path, hit).or_else(|| hit(&item.span()).then_some(path))
         }),
         _ => None,
+    }
+}
+
+/// What a number must be, beyond finite.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Bound {
+    Any,
+    Positive,
+    NonNegative,
+    /// In [0, 1].
+    Probability,
+    /// Nakagami m >= 0.5.
+    NakagamiM,
+}
+
+impl Bound {
+    /// What is wrong with `v` (its unit from its key, with a leading space), if
+    /// anything.
+    pub fn problem(self, v: f64, unit: &str) -> Option<String> {
+        if !v.is_finite() {
+            return Some(format!("must be a finite number, got {v}"));
+        }
+        match self {
+            Bound::Positive if v <= 0.0 => Some(format!("must be greater than 0, got {v}{unit}")),
+            Bound::NonNegative if v < 0.0 => Some(format!("must not be negative, got {v}{unit}")),
+            Bound::Probability if !(0.0..=1.0).contains(&v) => {
+                Some(format!("must be a probability between 0 and 1, got {v}"))
+            }
+            Bound::NakagamiM if v < 0.5 => Some(format!(
+                "must be at least 0.5 (the Nakagami shape parameter), got {v}"
+            )),
+            _ => None,
+        }
+    }
+}
+
+/// The unit of a key, from its suffix (`_mps2` is m/s^2), with a leading space; empty
+/// for dimensionless keys.
+pub fn unit_of(key: &str) -> &'static str {
+    // Longest suffixes first: `_n_per_mps2` also ends in `_mps2`, `_per_m` in `_m`.
+    const UNITS: [(&str, &str); 11] = [
+        ("_n_per_mps2", " N/(m/s)^2"),
+        ("_n_per_mps", " N/(m/s)"),
+        ("_per_m", " 1/m"),
+        ("_mps3", " m/s^3"),
+        ("_mps2", " m/s^2"),
+        ("_mps", " m/s"),
+        ("_kg", " kg"),
+        ("_ms", " ms"),
+        ("_n", " N"),
+        ("_m", " m"),
+        ("_s", " s"),
+    ];
+    UNITS
+        .iter()
+        .find(|(suffix, _)| key.ends_with(suffix))
+        .map_or("", |(_, unit)| unit)
+}
+
+/// Collects every semantic error of one file with its position; the one earliest in
+/// the file wins. Checks that depend on other values only run when those values are
+/// valid, so a reported error is never a consequence of another.
+pub(crate) struct Checker<'a> {
+    pub(crate) text: &'a str,
+    pub(crate) file: &'a str,
+    pub(crate) errors: Vec<InputError>,
+    /// Where keys of interest are (`car[2].id`): for errors found later, against
+    /// another file (a fault plan's car that is not in the fleet).
+    pub(crate) places: Vec<(String, usize, usize)>,
+}
+
+impl<'a> Checker<'a> {
+    pub(crate) fn new(text: &'a str, file: &'a str) -> Self {
+        Self {
+            text,
+            file,
+            errors: Vec::new(),
+            places: Vec::new(),
+        }
+    }
+
+    pub(crate) fn fail(&mut self, span: Option<Range<usize>>, key: &str, message: String) {
+        let error = InputError::at(self.text, self.file, span, Some(key.to_string()), message);
+        self.errors.push(error);
+    }
+
+    /// The error earliest in the file; errors without a place ("no cars") come last.
+    pub(crate) fn first_error(&mut self) -> Option<InputError> {
+        let place = |e: &InputError| (e.line.unwrap_or(usize::MAX), e.column.unwrap_or(0));
+        self.errors.sort_by_key(place);
+        (!self.errors.is_empty()).then(|| self.errors.remove(0))
+    }
+
+    pub(crate) fn place(&mut self, key: String, span: Range<usize>) {
+        let (line, column) = line_column(self.text, span.start);
+        self.places.push((key, line, column));
+    }
+
+    /// Checks that `value` is finite and within `bound`; returns whether it is.
+    pub(crate) fn check(&mut self, key: &str, value: &Spanned<f64>, bound: Bound) -> bool {
+        match bound.problem(*value.get_ref(), unit_of(key)) {
+            Some(message) => {
+                self.fail(Some(value.span()), key, message);
+                false
+            }
+            None => true,
+        }
+    }
+
+    /// Checks that `value` is finite and within `bound`; returns the value.
+    pub(crate) fn number(&mut self, key: &str, value: &Spanned<f64>, bound: Bound) -> f64 {
+        self.check(key, value, bound);
+        *value.get_ref()
+    }
+
+    pub(crate) fn opt_number(
+        &mut self,
+        key: &str,
+        value: &Option<Spanned<f64>>,
+        bound: Bound,
+    ) -> Option<f64> {
+        value.as_ref().map(|v| self.number(key, v, bound))
     }
 }

@@ -1,12 +1,14 @@
 //! Everything that more than one process of the emulator must agree on: the messages
-//! that cross process boundaries, the fleet file and its validation, the signal plan,
-//! the transport layer over iceoryx2, and the pure maths the roles share (earliest
-//! arrival, speed profiles, longitudinal dynamics, channel decisions).
+//! that cross process boundaries, the policy, the fleet file and the fault plan with
+//! their validation, the signal plan, and the pure maths the roles share (earliest
+//! arrival, speed profiles, longitudinal dynamics, the channel's decisions, the
+//! deterministic randomness).
 //!
-//! `shared` knows no process and runs no loop: the `plant`, `rsu` and `vehicle`
-//! binaries are thin shells around what is here.
+//! Architecture invariant: `shared` knows no process, runs no loop and reads no clock.
+//! What touches iceoryx2, `/proc`, `/dev/shm` or the allocator is the `transport`
+//! crate beside it (`shared/transport/`); the `plant`, `rsu` and `vehicle` binaries
+//! are thin shells around both.
 
-pub mod alloc_count;
 pub mod arrival;
 pub mod channel;
 pub mod dynamics;
@@ -18,6 +20,5 @@ pub mod msg;
 pub mod policy;
 pub mod profile;
 pub mod radio;
+pub mod rng;
 pub mod signal;
-pub mod transport;
-pub mod xorshift;

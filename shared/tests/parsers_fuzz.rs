@@ -48,7 +48,7 @@ const TOKENS: &[&str] = &[
     "\"radio_silent\"",
 ];
 
-use shared::xorshift::XorShift64 as Rng;
+use shared::rng::XorShift64 as Rng;
 
 fn mutate(src: &[u8], rng: &mut Rng) -> Vec<u8> {
     let mut b = src.to_vec();

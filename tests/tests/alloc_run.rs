@@ -1,16 +1,14 @@
 //! Performance, "the hot path allocates nothing": every process counts its heap
-//! allocations per tick (`shared::alloc_count`, a counting global allocator) and,
+//! allocations per tick (`transport::alloc_count`, a counting global allocator) and,
 //! with `V2X_ALLOC_REPORT` set, writes its account at exit. After the warm-up ticks,
 //! no tick of the plant's lockstep loop, the RSU's or any vehicle's may allocate; the
 //! RSU's replanning (when a car enters range or loses its slot) is work per event and
 //! is counted apart.
 
-mod common;
-
 use std::path::Path;
 use std::time::Duration;
 
-use common::*;
+use integration::*;
 use serde_json::Value;
 
 const LIMIT: Duration = Duration::from_secs(300);

@@ -2,11 +2,9 @@
 //! in its test binary, since tests running beside it would load the two cores and
 //! make its one short repetition meaningless (cargo runs test binaries one at a time).
 
-mod common;
-
 use std::time::Duration;
 
-use common::*;
+use integration::*;
 
 #[test]
 fn bench_measures_the_bare_barrier_and_the_full_emulator_side_by_side() {

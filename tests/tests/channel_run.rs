@@ -3,13 +3,11 @@
 //! function, and the cooperative controller stays safe under loss, latency and a
 //! silent cluster leader.
 
-mod common;
-
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Duration;
 
-use common::*;
+use integration::*;
 use serde_json::Value;
 use shared::channel::{Channel, LinkStates, Outcome, Reception};
 use shared::faults::FaultPlan;

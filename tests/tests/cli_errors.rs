@@ -1,11 +1,9 @@
 //! Bad input: exit code 2, a message naming the file, the place and the problem, and
 //! nothing left behind. A missing sibling binary is a clear error, not a panic.
 
-mod common;
-
 use std::time::Duration;
 
-use common::*;
+use integration::*;
 
 /// `plant run` on a file holding `text`, as the fleet (`flag` None) or after `flag`;
 /// nothing may be recorded. Returns the output and the file's path as shown.

@@ -3,13 +3,11 @@
 //! lanes on time, and a generated 3-lane fleet with another signal plan runs safely
 //! under both policies.
 
-mod common;
-
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Duration;
 
-use common::*;
+use integration::*;
 use serde_json::Value;
 
 const LIMIT: Duration = Duration::from_secs(300);

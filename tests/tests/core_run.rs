@@ -2,12 +2,10 @@
 //! runs as 18 OS processes over iceoryx2, records an MCAP file, reproduces the
 //! paper's Ego-EAD result, is deterministic, and leaves nothing behind.
 
-mod common;
-
 use std::collections::BTreeSet;
 use std::time::Duration;
 
-use common::*;
+use integration::*;
 
 const LIMIT: Duration = Duration::from_secs(300);
 

@@ -9,13 +9,11 @@
 //! `V2X_BLESS_GOLDEN=1` and commit the new hashes with a message that says why. A
 //! change that is meant to change structure only (the house issue) must leave it.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
-use common::*;
+use integration::*;
 use sha2::{Digest, Sha256};
 
 const LIMIT: Duration = Duration::from_secs(600);

@@ -3,14 +3,12 @@
 //! short or damaged at many places: no panic, every message of every whole chunk
 //! before the damage recovered, exit codes as documented.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::Output;
 use std::sync::OnceLock;
 use std::time::Duration;
 
-use common::*;
+use integration::*;
 use serde_json::Value;
 
 const LIMIT: Duration = Duration::from_secs(300);

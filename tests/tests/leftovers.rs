@@ -7,12 +7,10 @@
 //! of a test beside it would remove the files this test expects a killed plant to
 //! leave. Cargo runs test binaries one after another, so nothing else runs meanwhile.
 
-mod common;
-
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use common::*;
+use integration::*;
 
 const LIMIT: Duration = Duration::from_secs(300);
 

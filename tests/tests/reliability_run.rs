@@ -2,14 +2,12 @@
 //! continue), two runs at once (isolated, and equal to the same runs one after the
 //! other), and the permissions of our shared-memory files.
 
-mod common;
-
 use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
-use common::*;
+use integration::*;
 use serde_json::Value;
 
 const LIMIT: Duration = Duration::from_secs(300);

@@ -13,13 +13,13 @@ use shared::msg::{
 };
 use shared::policy::Policy;
 use shared::radio::{Heard, RadioReceiver};
-use shared::transport::{self, Domain, Lockstep, Pub, Role, RunServices, RunSize, Sub, TickWait};
+use transport::{Domain, Lockstep, Pub, Role, RunServices, RunSize, Sub, TickWait};
 use vehicle::{CoopController, EgoController, Inbox, bsm_of};
 
 /// Counts heap allocations per thread, to check the lockstep loop allocates nothing
-/// per tick (`shared::alloc_count`).
+/// per tick (`transport::alloc_count`).
 #[global_allocator]
-static ALLOC: shared::alloc_count::CountingAlloc = shared::alloc_count::CountingAlloc;
+static ALLOC: transport::alloc_count::CountingAlloc = transport::alloc_count::CountingAlloc;
 
 /// The controller chosen by `--policy`.
 #[allow(clippy::large_enum_variant)] // one per process, never moved on the hot path
@@ -54,7 +54,7 @@ struct Args {
 }
 
 fn main() -> Result<()> {
-    shared::transport::private_files_from_now_on();
+    transport::private_files_from_now_on();
     let args = Args::parse();
     let fleet = Fleet::from_file(&args.fleet).map_err(|e| anyhow!("{e}"))?;
     let domain = Domain::new(&args.run_id)?;
@@ -73,7 +73,7 @@ fn main() -> Result<()> {
         None => FaultPlan::ideal(),
     };
     let mut obu = Obu::new(&args, &fleet, faults, ports)?;
-    let mut allocs = shared::alloc_count::TickAllocs::from_env(&format!("vehicle_{}", args.id));
+    let mut allocs = transport::alloc_count::TickAllocs::from_env(&format!("vehicle_{}", args.id));
     // Stop tick or an orphaned child: leave the loop, drop the ports, exit.
     while let TickWait::Tick(tick) = lockstep.wait_tick()? {
         let trip_over = obu.tick(&tick)?;

@@ -2,6 +2,7 @@
 //! Deterministic in the seed: same arguments, same file.
 
 use shared::fleet::{Car, Fleet, Road};
+use shared::rng::SplitMix64;
 use shared::signal::{Phase, PhaseState, SignalPlan};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,23 +32,6 @@ impl Default for GenOptions {
     }
 }
 
-/// SplitMix64: small, good enough to spread cars, and the same on every machine.
-struct Rng(u64);
-
-impl Rng {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next_f64()
-    }
-}
-
 /// Cars spread over the lanes, the first of each lane 200-260 m from the line and
 /// `gap_m` (20-45 m by default, front to front) between consecutive cars of a lane, at 11-15 m/s, so
 /// that they need at least two greens. Positions are rounded to 0.1 m and speeds to
@@ -64,7 +48,7 @@ pub fn generate(opts: &GenOptions) -> Result<Fleet, String> {
         ));
     }
     let base = Fleet::paper();
-    let mut rng = Rng(opts.seed);
+    let mut rng = SplitMix64(opts.seed);
     let lanes: Vec<String> = (0..opts.lanes)
         .map(|i| ((b'a' + i as u8) as char).to_string())
         .collect();

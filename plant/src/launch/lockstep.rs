@@ -20,7 +20,7 @@ use shared::msg::{
     AirBsm, Bsm, Command, Decision, Map, Mode, ModeReason, PlanEntry, RSU_ID, Sensed, Spat, Tick,
     TxMeta,
 };
-use shared::transport::{self, Pub, RunServices, Sub, Wake, WakeListener};
+use transport::{Pub, RunServices, Sub, Wake, WakeListener};
 
 use super::children::Children;
 use super::{HALT_DECEL_MPS2, NodeFailure};

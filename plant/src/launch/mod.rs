@@ -19,7 +19,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use shared::transport::{self, Domain, Role, RunServices, RunSize};
+use transport::{Domain, Role, RunServices, RunSize};
 
 pub use lockstep::{Answerer, SlotState, Trip};
 pub use manifest::peak_rss_kb;
@@ -234,7 +234,7 @@ fn run_loop(opts: &RunOptions, run_id: &str, mut ls: Lockstep) -> Result<RunResu
     } else {
         Vec::new()
     };
-    let mut allocs = shared::alloc_count::TickAllocs::from_env("plant");
+    let mut allocs = transport::alloc_count::TickAllocs::from_env("plant");
     let loop_started = Instant::now();
     loop {
         let t_tick = Instant::now();

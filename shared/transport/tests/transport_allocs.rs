@@ -6,9 +6,9 @@
 
 use std::time::Duration;
 
-use shared::alloc_count::{CountingAlloc, allocations, iceoryx2_publish_allocations};
 use shared::msg::{Bsm, TxMeta};
-use shared::transport::{self, Domain, RunServices, RunSize};
+use transport::alloc_count::{CountingAlloc, allocations, iceoryx2_publish_allocations};
+use transport::{Domain, RunServices, RunSize};
 
 #[global_allocator]
 static ALLOC: CountingAlloc = CountingAlloc;

@@ -1,4 +1,4 @@
-//! The one module that touches iceoryx2: the run's domain (prefix and root path), the
+//! The one crate that touches iceoryx2: the run's domain (prefix and root path), the
 //! services of a run with limits sized from the fleet, and the clean-up of what a run
 //! leaves in `/dev/shm`.
 //!
@@ -31,6 +31,8 @@
 //! on every BSM tick; the relay costs 2N, and a BSM sent in tick k still reaches
 //! everyone at k + 1.
 
+pub mod alloc_count;
+
 use std::fmt::Debug;
 use std::path::{Path as StdPath, PathBuf};
 use std::time::{Duration, Instant};
@@ -44,7 +46,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
-use crate::msg::{AirBsm, Bsm, Command, Decision, Map, PlanEntry, Sensed, Spat, Tick, TxMeta};
+use shared::msg::{AirBsm, Bsm, Command, Decision, Map, PlanEntry, Sensed, Spat, Tick, TxMeta};
 
 pub type Pub<T, H = ()> = Publisher<ipc::Service, T, H>;
 pub type Sub<T, H = ()> = Subscriber<ipc::Service, T, H>;
@@ -1017,7 +1019,7 @@ impl Lockstep {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::msg::{Bsm, Spat, TxMeta};
+    use shared::msg::{Bsm, Spat, TxMeta};
 
     /// A message of the wrong size (or type) never reaches a receiver: iceoryx2 checks
     /// the payload's type name, size and alignment when a port opens a service, so a
