@@ -8,14 +8,15 @@
 //! fontconfig is needed.
 
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 use anyhow::{Context, Result, bail};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
-use plotters::style::{FontStyle, register_font};
+
 use shared::signal::PhaseState;
+
+use super::style::{FONT, SIZE, register_embedded_font};
 
 /// One vehicle's path through one lane.
 #[derive(Debug, Clone, PartialEq)]
@@ -45,14 +46,6 @@ pub struct Diagram<'a> {
     pub trajectories: &'a [Trajectory],
     pub signal: &'a [SignalBand],
 }
-
-/// Image size in pixels (PNG) and user units (SVG).
-pub const SIZE: (u32, u32) = (1600, 1000);
-
-/// The family name the embedded font is registered under; it is also plotters'
-/// default family, so every text element uses it.
-const FONT: &str = "sans-serif";
-static DEJAVU_SANS: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 
 const TITLE_PX: u32 = 32;
 const TITLE_AREA_PX: u32 = 52;
@@ -113,18 +106,6 @@ pub fn time_distance(diagram: &Diagram, stem: &Path) -> Result<(PathBuf, PathBuf
             .with_context(|| format!("writing {}", svg.display()))?;
     }
     Ok((png, svg))
-}
-
-/// Register the embedded font under plotters' default family, once per process;
-/// every figure of the plant draws its text with it.
-pub(crate) fn register_embedded_font() -> Result<()> {
-    static REGISTERED: OnceLock<bool> = OnceLock::new();
-    let ok =
-        *REGISTERED.get_or_init(|| register_font(FONT, FontStyle::Normal, DEJAVU_SANS).is_ok());
-    if !ok {
-        bail!("the embedded font assets/DejaVuSans.ttf could not be parsed");
-    }
-    Ok(())
 }
 
 fn with_suffix(stem: &Path, suffix: &str) -> PathBuf {

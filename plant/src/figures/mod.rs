@@ -1,6 +1,6 @@
-//! Figures: the time-distance diagram of a recording (the paper's Fig. 9 and 10) and
-//! the plots of a sweep.
+//! Figures of a recording: the time-distance diagram (the paper's Fig. 9 and 10), in
+//! the one drawing style ([`style`]) the sweep plots use too.
 
 pub mod diagram;
-pub mod sweep;
+pub mod style;
 pub mod time_distance;

@@ -13,6 +13,7 @@ use std::path::Path;
 use anyhow::Result;
 use serde_json::Value;
 
+use crate::launch::BadArgument;
 use crate::recording::reader::{self, Ending, Item};
 
 /// Log time held back to put slightly out-of-order messages in order (ns).
@@ -29,34 +30,20 @@ pub struct Filter {
     pub to_s: Option<f64>,
 }
 
-/// Whether `text` matches the glob `pattern` (`*` and `?`).
-pub fn glob_match(pattern: &str, text: &str) -> bool {
-    let (p, t): (Vec<char>, Vec<char>) = (pattern.chars().collect(), text.chars().collect());
-    let (mut pi, mut ti) = (0, 0);
-    let mut star: Option<(usize, usize)> = None;
-    while ti < t.len() {
-        if pi < p.len() && (p[pi] == '?' || p[pi] == t[ti]) {
-            pi += 1;
-            ti += 1;
-        } else if pi < p.len() && p[pi] == '*' {
-            star = Some((pi, ti));
-            pi += 1;
-        } else if let Some((sp, st)) = star {
-            pi = sp + 1;
-            ti = st + 1;
-            star = Some((sp, st + 1));
-        } else {
-            return false;
-        }
+/// The topic globs of a filter as one matcher (`*` any run of characters, `/`
+/// included; `?` one character; `[...]` a class), or which glob is not one.
+pub fn topic_matcher(globs: &[String]) -> Result<globset::GlobSet, BadArgument> {
+    let mut set = globset::GlobSetBuilder::new();
+    for g in globs {
+        let glob = globset::Glob::new(g)
+            .map_err(|e| BadArgument(format!("--topic {g}: not a glob ({e})")))?;
+        set.add(glob);
     }
-    p[pi..].iter().all(|c| *c == '*')
+    set.build()
+        .map_err(|e| BadArgument(format!("--topic: {e}")))
 }
 
 impl Filter {
-    fn topic_ok(&self, topic: &str) -> bool {
-        self.topics.is_empty() || self.topics.iter().any(|g| glob_match(g, topic))
-    }
-
     fn car_ok(&self, topic: &str, data: &[u8]) -> bool {
         let Some(car) = self.car else { return true };
         if let Some(rest) = topic.strip_prefix("/vehicle/") {
@@ -106,6 +93,8 @@ pub struct DumpStats {
 }
 
 pub fn dump(path: &Path, filter: &Filter, out: &mut impl Write) -> Result<DumpStats> {
+    let matcher = topic_matcher(&filter.topics)?;
+    let topic_ok = |topic: &str| filter.topics.is_empty() || matcher.is_match(topic);
     let from_ns = filter.from_s.map(|s| (s.max(0.0) * 1e9).round() as u64);
     let to_ns = filter.to_s.map(|s| (s.max(0.0) * 1e9).round() as u64);
     let mut held: BinaryHeap<Held> = BinaryHeap::new();
@@ -137,7 +126,7 @@ pub fn dump(path: &Path, filter: &Filter, out: &mut impl Write) -> Result<DumpSt
         newest = newest.max(t);
         let topic = msg.channel.topic.as_str();
         let in_range = from_ns.is_none_or(|f| t >= f) && to_ns.is_none_or(|to| t <= to);
-        if in_range && filter.topic_ok(topic) && filter.car_ok(topic, &msg.data) {
+        if in_range && topic_ok(topic) && filter.car_ok(topic, &msg.data) {
             let quoted = topics
                 .entry(msg.channel.id)
                 .or_insert_with(|| serde_json::to_string(topic).unwrap_or_default());
@@ -191,6 +180,12 @@ pub fn dump(path: &Path, filter: &Filter, out: &mut impl Write) -> Result<DumpSt
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn glob_match(pattern: &str, text: &str) -> bool {
+        topic_matcher(&[pattern.to_string()])
+            .unwrap()
+            .is_match(text)
+    }
 
     #[test]
     fn globs_match_as_a_shell_does() {

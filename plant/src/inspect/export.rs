@@ -9,7 +9,7 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
@@ -48,15 +48,6 @@ pub fn format_time(t_s: f64) -> String {
     if s == "-0" { "0".into() } else { s.into() }
 }
 
-/// A CSV field, quoted (RFC 4180) only when it holds a comma, a quote or a line break.
-pub fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
-
 /// One sensed sample of a car, before its mode is known.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
@@ -68,18 +59,32 @@ pub struct Sample {
     pub accel_mps2: f64,
 }
 
-/// One CSV line (with its newline) of `sample`. `mode` is the `Command::mode` of the
-/// same tick, None (an empty field) if the recording has no command for it.
-pub fn format_row(sample: &Sample, lane_name: &str, stop_line_m: f64, mode: Option<u8>) -> String {
-    format!(
-        "{},{},{},{},{},{}\n",
+/// The CSV fields of `sample` (the `csv` crate quotes them where RFC 4180 needs it).
+/// `mode` is the `Command::mode` of the same tick, None (an empty field) if the
+/// recording has no command for it.
+pub fn row_fields(
+    sample: &Sample,
+    lane_name: &str,
+    stop_line_m: f64,
+    mode: Option<u8>,
+) -> [String; 6] {
+    [
         format_time(sample.t_s),
-        csv_field(lane_name),
-        stop_line_m - sample.x_front_m,
-        sample.speed_mps,
-        sample.accel_mps2,
+        lane_name.to_string(),
+        (stop_line_m - sample.x_front_m).to_string(),
+        sample.speed_mps.to_string(),
+        sample.accel_mps2.to_string(),
         mode.map(mode_name).unwrap_or_default(),
-    )
+    ]
+}
+
+/// One CSV line (with its newline) of `sample`, as the export writes it.
+#[cfg(test)]
+fn format_row(sample: &Sample, lane_name: &str, stop_line_m: f64, mode: Option<u8>) -> String {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(row_fields(sample, lane_name, stop_line_m, mode))
+        .unwrap();
+    String::from_utf8(w.into_inner().unwrap()).unwrap()
 }
 
 /// Per-car trajectories of a recording as CSV files in `dir` (created if missing), one
@@ -106,7 +111,7 @@ pub fn export_csv(recording: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
 struct CarOut {
     id: u32,
     path: PathBuf,
-    out: BufWriter<File>,
+    out: csv::Writer<BufWriter<File>>,
     /// The last sample, waiting for its tick's command.
     pending: Option<Sample>,
     /// The last command seen, if its sample has not come yet: (k, mode).
@@ -133,7 +138,7 @@ impl CarOut {
             )
         })?;
         self.out
-            .write_all(format_row(s, lane, stop_line_m, mode).as_bytes())
+            .write_record(row_fields(s, lane, stop_line_m, mode))
             .with_context(|| format!("writing {}", self.path.display()))
     }
 
@@ -255,8 +260,9 @@ fn open_car_files(fleet: &Fleet, dir: &Path) -> Result<(BTreeMap<u32, usize>, Ve
     for (i, c) in fleet.cars.iter().enumerate() {
         let path = dir.join(csv_name(c.id));
         let file = File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-        let mut out = BufWriter::new(file);
-        writeln!(out, "{CSV_HEADER}").with_context(|| format!("writing {}", path.display()))?;
+        let mut out = csv::Writer::from_writer(BufWriter::new(file));
+        out.write_record(CSV_HEADER.split(','))
+            .with_context(|| format!("writing {}", path.display()))?;
         index.insert(c.id, i);
         cars.push(CarOut {
             id: c.id,
@@ -328,9 +334,6 @@ mod tests {
         assert_eq!(format_time(0.0), "0");
         assert_eq!(format_time(12.0), "12");
         assert_eq!(format_time(1.25), "1.25");
-        assert_eq!(csv_field("a"), "a");
-        assert_eq!(csv_field("a,b"), "\"a,b\"");
-        assert_eq!(csv_field("say \"hi\""), "\"say \"\"hi\"\"\"");
         let s = Sample {
             k: 3,
             t_s: 0.03,
@@ -347,6 +350,9 @@ mod tests {
             format_row(&s, "b", 10.0, None),
             "0.03,b,310,0.30000000000000004,-2.5,\n"
         );
+        // A lane name that needs quoting is quoted (RFC 4180), quotes doubled.
+        assert!(format_row(&s, "a,b", 0.0, None).starts_with("0.03,\"a,b\","));
+        assert!(format_row(&s, "say \"hi\"", 0.0, None).starts_with("0.03,\"say \"\"hi\"\"\","));
     }
 
     /// A two-car recording: car 1 ends its trip at tick 3, car 2 runs to tick 4 and its

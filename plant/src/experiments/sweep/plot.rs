@@ -8,7 +8,7 @@
 //! smallest, for the gap), one figure per policy. d_safe = 2 m is drawn on the min-gap panels.
 //!
 //! Text uses DejaVu Sans embedded in the binary, registered with plotters the same
-//! way as in [`crate::figures::diagram`].
+//! way as in [`crate::figures::style`].
 
 use std::path::{Path, PathBuf};
 
@@ -19,19 +19,13 @@ use plotters::prelude::*;
 use plotters::style::FontTransform;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use crate::experiments::sweep::{Axis, Outcome};
+use super::{Axis, Outcome};
+use crate::figures::style::{FONT, SIZE, raster_shift, register_embedded_font};
 use crate::inspect::metrics::Totals;
 use shared::policy::Policy;
 
-/// Image size in pixels.
-pub const SIZE: (u32, u32) = (1600, 1000);
-
 /// The minimum inter-vehicle gap the min-gap panels are compared with (Table I).
 pub const D_SAFE_M: f64 = 2.0;
-
-/// The family name the embedded font is registered under; it is also plotters'
-/// default family, so every text element uses it.
-const FONT: &str = "sans-serif";
 
 const TITLE_PX: u32 = 30;
 const SUBTITLE_PX: u32 = 20;
@@ -76,7 +70,7 @@ type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 /// `job.settings` keys; outcomes lacking a key or with a value not on its axis are
 /// skipped. Errors if `axes` is empty or no outcome matches.
 pub fn plot_sweep(axes: &[Axis], outcomes: &[Outcome], dir: &Path) -> Result<Vec<PathBuf>> {
-    crate::figures::diagram::register_embedded_font()?;
+    register_embedded_font()?;
     let table = Table::new(axes, outcomes)?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let mut written = Vec::new();
@@ -380,12 +374,6 @@ impl Table {
             .flat_map(|p| self.heat(p, m).into_iter().flatten().flatten())
             .collect()
     }
-}
-
-/// plotters' ab_glyph rasteriser draws a vertically centred label about 0.27 em above
-/// its anchor (see [`crate::figures::diagram`]); this moves the anchor down to match.
-fn raster_shift(px: u32) -> i32 {
-    (0.27 * f64::from(px)).round() as i32
 }
 
 fn text_style(px: u32, colour: RGBColor, h: HPos) -> TextStyle<'static> {

@@ -10,6 +10,8 @@ use anyhow::{Context, Result, anyhow};
 use shared::faults::FaultPlan;
 use shared::policy::Policy;
 
+pub mod plot;
+
 use crate::inspect::metrics::{self, Metrics};
 use crate::launch::{BadArgument, RunOptions, Scenario, Stopped};
 
@@ -220,8 +222,8 @@ pub fn sweep_and_report(opts: &SweepOptions) -> Result<SweepReport> {
     let csv = csv_path(&opts.out_dir);
     std::fs::write(&csv, results_csv(&opts.axes, &outcomes))
         .with_context(|| format!("writing {}", csv.display()))?;
-    let plots = crate::figures::sweep::plot_sweep(&opts.axes, &outcomes, &opts.out_dir)
-        .context("plotting the sweep")?;
+    let plots =
+        plot::plot_sweep(&opts.axes, &outcomes, &opts.out_dir).context("plotting the sweep")?;
     let collisions = outcomes.iter().map(|o| o.metrics.totals.collisions).sum();
     let min_gap_m = outcomes
         .iter()
@@ -238,42 +240,49 @@ pub fn sweep_and_report(opts: &SweepOptions) -> Result<SweepReport> {
 
 /// `results.csv`: one row per run, its settings, seed, policy and metrics.
 pub fn results_csv(axes: &[Axis], outcomes: &[Outcome]) -> String {
-    let mut s = String::new();
-    for a in axes {
-        let _ = write!(s, "{},", a.key);
-    }
-    s.push_str(
-        "policy,seed,crossed_first_green,collisions,red_light_violations,min_gap_m,\
-         energy_kj,co2_g,tractive_energy_kj,max_speed_mps,delivery_ratio,latency_mean_ms,\
-         latency_p99_ms,finished,recording\n",
-    );
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let header = axes.iter().map(|a| a.key.as_str()).chain([
+        "policy",
+        "seed",
+        "crossed_first_green",
+        "collisions",
+        "red_light_violations",
+        "min_gap_m",
+        "energy_kj",
+        "co2_g",
+        "tractive_energy_kj",
+        "max_speed_mps",
+        "delivery_ratio",
+        "latency_mean_ms",
+        "latency_p99_ms",
+        "finished",
+        "recording",
+    ]);
+    // Writing into a Vec cannot fail.
+    let _ = w.write_record(header);
     for o in outcomes {
-        for (_, v) in &o.job.settings {
-            let _ = write!(s, "{v},");
-        }
         let t = &o.metrics.totals;
         let c = &o.metrics.channel;
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{},{:.3},{:.3},{:.3},{:.4},{:.5},{:.3},{:.3},{},{}",
-            o.job.policy,
-            o.job.seed,
-            t.crossed_first_green,
-            t.collisions,
-            t.red_light_violations,
+        let row = o.job.settings.iter().map(|(_, v)| v.to_string()).chain([
+            o.job.policy.to_string(),
+            o.job.seed.to_string(),
+            t.crossed_first_green.to_string(),
+            t.collisions.to_string(),
+            t.red_light_violations.to_string(),
             t.min_gap_m.map_or(String::new(), |g| format!("{g:.3}")),
-            t.energy_kj,
-            t.co2_g,
-            t.tractive_energy_kj,
-            t.max_speed_mps,
-            c.delivery_ratio,
-            c.latency_ms.mean,
-            c.latency_ms.p99,
-            t.finished,
-            o.recording.display()
-        );
+            format!("{:.3}", t.energy_kj),
+            format!("{:.3}", t.co2_g),
+            format!("{:.3}", t.tractive_energy_kj),
+            format!("{:.4}", t.max_speed_mps),
+            format!("{:.5}", c.delivery_ratio),
+            format!("{:.3}", c.latency_ms.mean),
+            format!("{:.3}", c.latency_ms.p99),
+            t.finished.to_string(),
+            o.recording.display().to_string(),
+        ]);
+        let _ = w.write_record(row);
     }
-    s
+    String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default()
 }
 
 /// Where `results.csv` goes.
