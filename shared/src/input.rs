@@ -2,7 +2,7 @@
 //! error shape naming the file, the line and column, and the key; the TOML-span
 //! helpers that find them; what a number must be ([`Bound`]) and its unit from its
 //! key ([`unit_of`]); and the [`Checker`] that collects every error of a file and
-//! reports the earliest. `fleet.rs` and `faults.rs` add their own checks to it.
+//! reports the earliest. `fleet.rs` and `faults/check.rs` add their own checks to it.
 
 use std::fmt;
 use std::ops::Range;
