@@ -1,0 +1,75 @@
+//! A child's side of the lockstep barrier: wait for tick k, say done with it, notice
+//! an orphaning.
+
+use super::*;
+
+/// What ended a child's wait for the next tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TickWait {
+    Tick(Tick),
+    /// The plant sent the stop tick.
+    Stop,
+    /// The plant is gone (its process no longer our parent): exit by ourselves.
+    Orphaned,
+}
+
+/// A child's side of the lockstep barrier: wait for tick k, and say done with it.
+pub struct Lockstep {
+    tick: Sub<Tick>,
+    tick_listener: Listener<ipc::Service>,
+    done: Notifier<ipc::Service>,
+    parent_pid: u32,
+    last_k: Option<u64>,
+}
+
+/// How often a waiting child checks that its plant is still alive: a child of a
+/// killed plant exits within this (plus its current tick's work).
+pub const PARENT_POLL: Duration = Duration::from_millis(100);
+
+impl Lockstep {
+    pub fn new(services: &RunServices, slot: usize) -> Result<Self, TransportError> {
+        Ok(Self {
+            tick: subscriber(&services.tick, "tick")?,
+            tick_listener: listener(&services.tick_event, "tick")?,
+            done: notifier(&services.done_event, "done", slot)?,
+            parent_pid: std::os::unix::process::parent_id(),
+            last_k: None,
+        })
+    }
+
+    /// Block until the next tick (event-driven; no spinning).
+    pub fn wait_tick(&mut self) -> Result<TickWait, TransportError> {
+        loop {
+            // The plant publishes one tick per round, so the first new one is the
+            // tick: reading on to find the queue empty would cost a receive per tick.
+            let last_k = self.last_k;
+            let next = receive_first(&self.tick, "tick", |t| {
+                last_k.is_none_or(|k| t.k > k) || t.stop == 1
+            })?;
+            if let Some(t) = next {
+                if t.stop == 1 {
+                    return Ok(TickWait::Stop);
+                }
+                self.last_k = Some(t.k);
+                return Ok(TickWait::Tick(t));
+            }
+            if std::os::unix::process::parent_id() != self.parent_pid {
+                return Ok(TickWait::Orphaned);
+            }
+            wait(&self.tick_listener, "tick", PARENT_POLL, |_| {})?;
+        }
+    }
+
+    pub fn done(&self) -> Result<(), TransportError> {
+        notify(&self.done, "done")
+    }
+
+    /// The benchmark baseline (`--bare`): answer every tick at once until the stop
+    /// tick, doing nothing else.
+    pub fn answer_every_tick(&mut self) -> Result<(), TransportError> {
+        while let TickWait::Tick(_) = self.wait_tick()? {
+            self.done()?;
+        }
+        Ok(())
+    }
+}

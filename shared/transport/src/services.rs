@@ -1,0 +1,383 @@
+//! The services of a run, created by the plant with limits sized from the fleet and
+//! opened by the children, and the start-up barrier that waits for every port.
+
+use super::*;
+
+/// How many of each port a run has: sized from the fleet so no default limit applies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunSize {
+    pub vehicles: usize,
+}
+
+impl RunSize {
+    /// Slots of the `done` event: vehicles 0..n-1 by fleet order, the RSU last.
+    pub fn rsu_slot(&self) -> usize {
+        self.vehicles
+    }
+    fn children(&self) -> usize {
+        self.vehicles + 1
+    }
+    fn nodes(&self) -> usize {
+        self.vehicles + 2
+    }
+    /// Queue depth of the plan service: a whole revision (one entry per car) may be
+    /// sent in one tick, and a second before the first is drained.
+    pub fn plan_depth(&self) -> usize {
+        2 * self.vehicles + QUEUE_DEPTH
+    }
+    /// Most BSMs in one `air` sample: one per car (a sender may be relayed twice if
+    /// the plant ever drained two BSM ticks at once), with room for corrupt ones.
+    pub fn air_len(&self) -> usize {
+        2 * self.vehicles + QUEUE_DEPTH
+    }
+    /// Most decisions a receiver makes in a tick, the length of a `decisions` sample:
+    /// at most one message per sender and class (BSMs of every car, SPaT, MAP, its
+    /// plan entry), with room for a plan revised twice.
+    pub fn decisions_per_tick(&self) -> usize {
+        self.vehicles + 3 * QUEUE_DEPTH
+    }
+}
+
+/// Subscriber queue depth per connection. Every sender sends at most one message per
+/// tick and every receiver drains every tick; 4 leaves room for a message sent before
+/// the receiver drained the previous tick's.
+pub(crate) const QUEUE_DEPTH: usize = 4;
+
+/// Whether a role makes the services (the plant) or finds them (everyone else).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    Creator,
+    Opener,
+}
+
+pub(crate) fn pubsub<T: Debug + ZeroCopySend + 'static, H: Debug + ZeroCopySend + 'static>(
+    node: &IpcNode,
+    name: &str,
+    role: Role,
+    publishers: usize,
+    subscribers: usize,
+    nodes: usize,
+) -> Result<PubSubFactory<ipc::Service, T, H>, TransportError> {
+    pubsub_deep(
+        node,
+        name,
+        role,
+        publishers,
+        subscribers,
+        nodes,
+        QUEUE_DEPTH,
+    )
+}
+
+/// A service of slices of `T`, one sample per publisher per tick (`decisions`, `air`).
+fn slice_service<T: Debug + ZeroCopySend + 'static>(
+    node: &IpcNode,
+    name: &str,
+    role: Role,
+    publishers: usize,
+    subscribers: usize,
+    nodes: usize,
+) -> Result<PubSubFactory<ipc::Service, [T], ()>, TransportError> {
+    let err = |op: &'static str, e: String| TransportError::Service {
+        op,
+        service: name.into(),
+        detail: e,
+    };
+    let service_name = ServiceName::new(name).map_err(|e| err("naming", detail(e)))?;
+    let builder = node
+        .service_builder(&service_name)
+        .publish_subscribe::<[T]>();
+    match role {
+        Role::Creator => builder
+            .max_publishers(publishers)
+            .max_subscribers(subscribers)
+            .max_nodes(nodes)
+            .subscriber_max_buffer_size(QUEUE_DEPTH)
+            .subscriber_max_borrowed_samples(2)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .create()
+            .map_err(|e| err("creating", detail(e))),
+        Role::Opener => builder.open().map_err(|e| err("opening", detail(e))),
+    }
+}
+
+/// A subscriber of a slice service.
+pub fn slice_subscriber<T: Debug + ZeroCopySend + 'static>(
+    factory: &PubSubFactory<ipc::Service, [T], ()>,
+    service: &str,
+) -> Result<Sub<[T]>, TransportError> {
+    factory
+        .subscriber_builder()
+        .buffer_size(QUEUE_DEPTH)
+        .create()
+        .map_err(|e| TransportError::PortCreation {
+            port: "subscriber",
+            service: service.into(),
+            detail: detail(e),
+        })
+}
+
+/// A service whose subscribers may need to hold `depth` samples of one publisher
+/// between two drains (the plan: one entry per car, all sent in one tick).
+fn pubsub_deep<T: Debug + ZeroCopySend + 'static, H: Debug + ZeroCopySend + 'static>(
+    node: &IpcNode,
+    name: &str,
+    role: Role,
+    publishers: usize,
+    subscribers: usize,
+    nodes: usize,
+    depth: usize,
+) -> Result<PubSubFactory<ipc::Service, T, H>, TransportError> {
+    let service_name = ServiceName::new(name).map_err(|e| TransportError::Service {
+        op: "naming",
+        service: name.into(),
+        detail: detail(e),
+    })?;
+    let builder = node
+        .service_builder(&service_name)
+        .publish_subscribe::<T>()
+        .user_header::<H>();
+    match role {
+        Role::Creator => builder
+            .max_publishers(publishers)
+            .max_subscribers(subscribers)
+            .max_nodes(nodes)
+            .subscriber_max_buffer_size(depth)
+            .subscriber_max_borrowed_samples(2)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .create()
+            .map_err(|e| TransportError::Service {
+                op: "creating",
+                service: name.into(),
+                detail: detail(e),
+            }),
+        Role::Opener => builder.open().map_err(|e| TransportError::Service {
+            op: "opening",
+            service: name.into(),
+            detail: detail(e),
+        }),
+    }
+}
+
+fn event(
+    node: &IpcNode,
+    name: &str,
+    role: Role,
+    notifiers: usize,
+    listeners: usize,
+    nodes: usize,
+    max_event_id: usize,
+) -> Result<EventFactory<ipc::Service>, TransportError> {
+    let service_name = ServiceName::new(name).map_err(|e| TransportError::Service {
+        op: "naming",
+        service: name.into(),
+        detail: detail(e),
+    })?;
+    let builder = node.service_builder(&service_name).event();
+    match role {
+        Role::Creator => builder
+            .max_notifiers(notifiers)
+            .max_listeners(listeners)
+            .max_nodes(nodes)
+            .event_id_max_value(max_event_id.max(1))
+            .create()
+            .map_err(|e| TransportError::Service {
+                op: "creating",
+                service: name.into(),
+                detail: detail(e),
+            }),
+        Role::Opener => builder.open().map_err(|e| TransportError::Service {
+            op: "opening",
+            service: name.into(),
+            detail: detail(e),
+        }),
+    }
+}
+
+fn sensed_name(id: u32) -> String {
+    format!("sensed/{id}")
+}
+
+/// Every service of a run. The plant builds it with `Role::Creator` before spawning;
+/// each child with `Role::Opener`. Holding it keeps the services alive.
+pub struct RunServices {
+    pub size: RunSize,
+    pub tick: PubSubFactory<ipc::Service, Tick, ()>,
+    pub tick_event: EventFactory<ipc::Service>,
+    pub done_event: EventFactory<ipc::Service>,
+    pub bsm: Air<Bsm>,
+    /// The BSMs of a tick relayed by the plant, one sample.
+    pub air: PubSubFactory<ipc::Service, [AirBsm], ()>,
+    pub spat: Air<Spat>,
+    pub map: Air<Map>,
+    pub cmd: PubSubFactory<ipc::Service, Command, ()>,
+    pub plan: Air<PlanEntry>,
+    /// One sample per receiver per tick: all the decisions it made in that tick.
+    pub decisions: PubSubFactory<ipc::Service, [Decision], ()>,
+    /// Indexed like `vehicle_ids`.
+    pub sensed: Vec<PubSubFactory<ipc::Service, Sensed, ()>>,
+    pub vehicle_ids: Vec<u32>,
+}
+
+impl RunServices {
+    /// Creator: all services. Opener: pass only the ids whose `sensed/<id>` the
+    /// caller needs (a vehicle passes its own; the RSU none).
+    pub fn build(
+        node: &IpcNode,
+        role: Role,
+        size: RunSize,
+        vehicle_ids: &[u32],
+    ) -> Result<Self, TransportError> {
+        let n = size.vehicles;
+        let sensed = vehicle_ids
+            .iter()
+            .map(|&id| pubsub::<Sensed, ()>(node, &sensed_name(id), role, 1, 1, 2))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self {
+            size,
+            tick: pubsub(node, "tick", role, 1, size.children(), size.nodes())?,
+            tick_event: event(node, "tick", role, 1, size.children(), size.nodes(), 1)?,
+            done_event: event(
+                node,
+                "done",
+                role,
+                size.children(),
+                1,
+                size.nodes(),
+                size.rsu_slot(),
+            )?,
+            bsm: pubsub(node, "bsm", role, n.max(1), 1, size.nodes())?,
+            air: slice_service(node, "air", role, 1, size.children(), size.nodes())?,
+            spat: pubsub(node, "spat", role, 1, size.children(), size.nodes())?,
+            map: pubsub(node, "map", role, 1, size.children(), size.nodes())?,
+            cmd: pubsub(node, "cmd", role, n.max(1), 1, size.nodes())?,
+            plan: pubsub_deep(
+                node,
+                "plan",
+                role,
+                1,
+                size.children(),
+                size.nodes(),
+                size.plan_depth(),
+            )?,
+            decisions: slice_service(node, "decisions", role, size.children(), 1, size.nodes())?,
+            sensed,
+            vehicle_ids: vehicle_ids.to_vec(),
+        })
+    }
+
+    /// Block until every port of a full run exists, so the first tick reaches
+    /// everyone (iceoryx2 stores nothing for a listener or subscriber that does not
+    /// exist yet). `alive` is polled so a child that died during start-up ends the wait.
+    pub fn wait_until_connected(
+        &self,
+        timeout: Duration,
+        mut alive: impl FnMut() -> Result<(), String>,
+    ) -> Result<(), TransportError> {
+        let started = Instant::now();
+        loop {
+            let missing = self.missing_ports();
+            if missing.is_empty() {
+                return Ok(());
+            }
+            if let Err(why) = alive() {
+                return Err(TransportError::Barrier {
+                    waited_s: started.elapsed().as_secs_f64(),
+                    missing: format!("{} ({why})", missing.join(", ")),
+                });
+            }
+            if started.elapsed() > timeout {
+                return Err(TransportError::Barrier {
+                    waited_s: started.elapsed().as_secs_f64(),
+                    missing: missing.join(", "),
+                });
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    fn missing_ports(&self) -> Vec<String> {
+        let n = self.size.vehicles;
+        let kids = self.size.children();
+        let mut missing = Vec::new();
+        let mut need = |what: &str, have: usize, want: usize| {
+            if have < want {
+                missing.push(format!("{what} {have}/{want}"));
+            }
+        };
+        need(
+            "tick subscribers",
+            self.tick.dynamic_config().number_of_subscribers(),
+            kids,
+        );
+        need(
+            "tick listeners",
+            self.tick_event.dynamic_config().number_of_listeners(),
+            kids,
+        );
+        need(
+            "done notifiers",
+            self.done_event.dynamic_config().number_of_notifiers(),
+            kids,
+        );
+        need(
+            "bsm publishers",
+            self.bsm.dynamic_config().number_of_publishers(),
+            n,
+        );
+        need(
+            "bsm subscribers",
+            self.bsm.dynamic_config().number_of_subscribers(),
+            1,
+        );
+        need(
+            "air subscribers",
+            self.air.dynamic_config().number_of_subscribers(),
+            kids,
+        );
+        need(
+            "spat publishers",
+            self.spat.dynamic_config().number_of_publishers(),
+            1,
+        );
+        need(
+            "spat subscribers",
+            self.spat.dynamic_config().number_of_subscribers(),
+            kids,
+        );
+        need(
+            "map subscribers",
+            self.map.dynamic_config().number_of_subscribers(),
+            kids,
+        );
+        need(
+            "plan subscribers",
+            self.plan.dynamic_config().number_of_subscribers(),
+            kids,
+        );
+        need(
+            "decisions publishers",
+            self.decisions.dynamic_config().number_of_publishers(),
+            kids,
+        );
+        need(
+            "cmd publishers",
+            self.cmd.dynamic_config().number_of_publishers(),
+            n,
+        );
+        for (id, s) in self.vehicle_ids.iter().zip(&self.sensed) {
+            need(
+                &format!("sensed/{id} subscribers"),
+                s.dynamic_config().number_of_subscribers(),
+                1,
+            );
+        }
+        missing
+    }
+}
+
+pub fn sensed_service_name(id: u32) -> String {
+    sensed_name(id)
+}
