@@ -10,8 +10,16 @@
 //! - [`figures`]: the time-distance diagram and the sweep plots, one drawing style.
 //! - [`experiments`]: many runs: `compare`, `sweep`, `bench`, generated fleets.
 //!
-//! Architecture invariant: `recording`, `inspect` and `figures` never use `launch`;
-//! an offline tool reads a recording and nothing else.
+//! Architecture invariant: the rooms import each other in one direction only:
+//! `world` <- `recording` <- {`launch`, `inspect`, `figures`} <- `experiments`. An
+//! offline tool (`inspect`, `figures`) reads a recording and nothing else; it never
+//! reaches into a live run.
+
+/// A command-line value that is wrong (`--step 0.03`, `--seeds 0`, `--topic 'a[b'`):
+/// the user's input, like an invalid fleet file. Every room may return it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct BadArgument(pub String);
 
 pub mod experiments;
 pub mod figures;

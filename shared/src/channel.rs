@@ -103,7 +103,7 @@ impl Outcome {
 }
 
 /// Latency in whole plant steps: quantised up, never zero (a message sent at tick k is
-/// visible from k+1 at the earliest; DESIGN.md, "Time").
+/// visible from k+1 at the earliest).
 pub fn latency_ticks(latency_s: f64, step_s: f64) -> u32 {
     ((latency_s / step_s) - 1e-9).ceil().max(1.0) as u32
 }

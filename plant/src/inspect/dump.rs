@@ -13,7 +13,7 @@ use std::path::Path;
 use anyhow::Result;
 use serde_json::Value;
 
-use crate::launch::BadArgument;
+use crate::BadArgument;
 use crate::recording::reader::{self, Ending, Item};
 
 /// Log time held back to put slightly out-of-order messages in order (ns).

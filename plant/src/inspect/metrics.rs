@@ -1,4 +1,4 @@
-//! Metrics computed from a recording alone (DESIGN.md, `plant inspect metrics`):
+//! Metrics computed from a recording alone (`plant inspect metrics`):
 //! crossings and their green windows, stops, collisions, red-light violations, the
 //! smallest radar gap, speed/accel/jerk extremes, tractive energy (Eq. 19-21) per
 //! trip, and the channel's delivery statistics.
@@ -12,9 +12,11 @@ use serde_json::Value;
 use shared::dynamics;
 use shared::emissions::{EmissionClass, Emissions};
 use shared::fleet::Fleet;
+use shared::signal::PhaseState;
 
 use crate::recording::reader::Item;
 use crate::recording::writer::{RUN_METADATA, topic};
+use crate::world::{EventKind, PlantEvent};
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct VehicleMetrics {
@@ -264,7 +266,11 @@ impl Pass {
             topic::SPAT | topic::MAP => self.sent += 1,
             topic::PLAN => self.plan_entry(&decode(msg)?),
             topic::DECISIONS => self.decisions(msg)?,
-            topic::EVENTS => self.event(&decode(msg)?),
+            topic::EVENTS => {
+                let e: PlantEvent = serde_json::from_slice(&msg.data)
+                    .with_context(|| format!("decoding a message on {topic}"))?;
+                self.event(&e);
+            }
             _ => {}
         }
         Ok(())
@@ -351,25 +357,25 @@ impl Pass {
         Ok(())
     }
 
-    /// A plant event: collisions, red-light violations, trips finished, crossings.
-    fn event(&mut self, v: &Value) {
-        let car = v["car"].as_u64().unwrap_or(0) as u32;
-        match v["kind"].as_str() {
-            Some("collision") => self.collisions += 1,
-            Some("red_light_violation") => self.red += 1,
-            Some("trip_finished") => {
-                if let Some(&i) = self.index.get(&car) {
-                    self.acc[i].trip_finished = true;
-                }
-            }
-            Some("crossing") => {
-                if let Some(&i) = self.index.get(&car) {
-                    let gi = v["green_index"].as_u64().map(|g| g as u32);
-                    let yellow = v["state"].as_str() == Some("yellow");
-                    let a = &mut self.acc[i];
-                    a.cross = Some((f(v, "t_s").unwrap_or(f64::NAN), gi, yellow));
-                    a.cross_lane = Some(a.lane);
-                }
+    /// A plant event (decoded as the type the plant records): collisions, red-light
+    /// violations, trips finished, crossings.
+    fn event(&mut self, e: &PlantEvent) {
+        let slot = self.index.get(&e.car).copied();
+        match (&e.kind, slot) {
+            (EventKind::Collision { .. }, _) => self.collisions += 1,
+            (EventKind::RedLightViolation { .. }, _) => self.red += 1,
+            (EventKind::TripFinished, Some(i)) => self.acc[i].trip_finished = true,
+            (
+                EventKind::Crossing {
+                    t_s,
+                    state,
+                    green_index,
+                },
+                Some(i),
+            ) => {
+                let a = &mut self.acc[i];
+                a.cross = Some((*t_s, *green_index, *state == PhaseState::Yellow));
+                a.cross_lane = Some(a.lane);
             }
             _ => {}
         }

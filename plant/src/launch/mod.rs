@@ -21,11 +21,10 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use transport::{Domain, Role, RunServices, RunSize};
 
+pub use crate::BadArgument;
 pub use lockstep::{Answerer, SlotState, Trip};
 pub use manifest::peak_rss_kb;
-pub use options::{
-    BadArgument, HALT_DECEL_MPS2, NodeFailure, RunOptions, Scenario, check_duration, check_step,
-};
+pub use options::{HALT_DECEL_MPS2, NodeFailure, RunOptions, Scenario, check_duration, check_step};
 
 use crate::recording::writer::{Recorder, RecorderLag, RunInfo};
 use crate::world::World;

@@ -9,11 +9,7 @@ use shared::fleet::Fleet;
 use shared::input::InputError;
 use shared::policy::Policy;
 
-/// A command-line value that is wrong (`--step 0.03`, `--seeds 0`): the user's input,
-/// like an invalid fleet file.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{0}")]
-pub struct BadArgument(pub String);
+use crate::BadArgument;
 
 /// What the plant does when a child process dies during the run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

@@ -7,7 +7,7 @@
 //! Pure: no I/O, no clock. Buffers are sized at construction, so `step` allocates
 //! only when it has events to report.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use shared::dynamics;
 use shared::fleet::{Fleet, VehicleParams};
 use shared::msg::{BLIND_SPOT_M, Command, Sensed};
@@ -50,7 +50,9 @@ impl CarTruth {
 }
 
 /// What the referee saw during a step.
-#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
+/// Recorded on `/plant/events` and read back by the offline tools as this same type:
+/// one schema both ways.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum EventKind {
     /// Front bumper crossed the stop line at `t_s` (interpolated inside the step).
@@ -111,7 +113,7 @@ impl EventKind {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct PlantEvent {
     pub k: u64,
     pub car: u32,
