@@ -50,8 +50,8 @@ impl CarTruth {
 }
 
 /// What the referee saw during a step.
-/// Recorded on `/plant/events` and read back by the offline tools as this same type:
-/// one schema both ways.
+// Recorded on `/plant/events` and read back by the offline tools as this same type: one
+// schema both ways. (A `//` comment: a doc comment would go into the recorded schema.)
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum EventKind {
