@@ -132,6 +132,16 @@ impl PlantPorts {
     }
 }
 
+/// The slot of car `id` in `by_id` (sorted (id, slot) pairs): a binary search, since a
+/// linear scan per command and per BSM is quadratic in the fleet. A free function so
+/// that the drains can call it while they fill the tick's buffers.
+fn slot_of(by_id: &[(u32, usize)], id: u32) -> Option<usize> {
+    by_id
+        .binary_search_by_key(&id, |&(x, _)| x)
+        .ok()
+        .map(|j| by_id[j].1)
+}
+
 /// What one tick came to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Flow {
@@ -430,11 +440,7 @@ impl Lockstep {
         self.buf.cmd_in.iter_mut().for_each(|h| *h = false);
         let (by_id, buf) = (&self.by_id, &mut self.buf);
         transport::drain(&self.ports.cmd, "cmd", |c| {
-            let slot = by_id
-                .binary_search_by_key(&c.id, |&(x, _)| x)
-                .ok()
-                .map(|j| by_id[j].1);
-            if let Some(i) = slot.filter(|_| c.k == k) {
+            if let Some(i) = slot_of(by_id, c.id).filter(|_| c.k == k) {
                 buf.cmds[i] = c;
                 buf.cmd_in[i] = true;
             }
@@ -480,8 +486,8 @@ impl Lockstep {
             self.buf.air.clear();
             let (by_id, buf) = (&self.by_id, &mut self.buf);
             transport::drain_air(&self.ports.bsm, "bsm", |meta, b| {
-                if let Ok(j) = by_id.binary_search_by_key(&b.id, |&(x, _)| x) {
-                    buf.bsms.push((by_id[j].1, b));
+                if let Some(i) = slot_of(by_id, b.id) {
+                    buf.bsms.push((i, b));
                 }
                 if buf.air.len() < buf.air.capacity() {
                     buf.air.push(AirBsm { meta, bsm: b });
