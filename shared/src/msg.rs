@@ -10,6 +10,13 @@ use iceoryx2::prelude::ZeroCopySend;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+/// Reads back the NaN that JSON wrote as null (the recording's form of an absent or
+/// malformed value): `#[serde(deserialize_with = "nan_from_null")]` on such a field
+/// makes the recorded JSON decode into the very type that was recorded.
+pub fn nan_from_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
 /// Tick of the lockstep clock, published by the plant. Sim time is `k * step_s`.
 #[derive(
     Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema,
@@ -55,14 +62,17 @@ pub struct Sensed {
     /// Radar: rear bumper of the car ahead minus our front bumper.
     /// NaN when absent, which JSON writes as null.
     #[schemars(with = "Option<f64>")]
+    #[serde(deserialize_with = "nan_from_null")]
     pub gap_m: f64,
     /// Radar: speed of the car ahead minus ours.
     /// NaN when absent, which JSON writes as null.
     #[schemars(with = "Option<f64>")]
+    #[serde(deserialize_with = "nan_from_null")]
     pub rel_speed_mps: f64,
     /// Radar: acceleration of the car ahead (automotive radars track it).
     /// NaN when absent, which JSON writes as null.
     #[schemars(with = "Option<f64>")]
+    #[serde(deserialize_with = "nan_from_null")]
     pub lead_accel_mps2: f64,
 }
 
@@ -109,9 +119,11 @@ pub struct Bsm {
     /// Antenna position on the road axis (the paper's x_i).
     /// Null in the recording when a malformed message carried NaN (fault injection).
     #[schemars(with = "Option<f64>")]
+    #[serde(deserialize_with = "nan_from_null")]
     pub x_m: f64,
     /// Null in the recording when a malformed message carried NaN (fault injection).
     #[schemars(with = "Option<f64>")]
+    #[serde(deserialize_with = "nan_from_null")]
     pub speed_mps: f64,
     pub heading_deg: f64,
     pub accel_mps2: f64,
@@ -120,6 +132,7 @@ pub struct Bsm {
     /// Planned arrival at the stop line (absolute sim time); NaN if none.
     /// NaN when absent, which JSON writes as null.
     #[schemars(with = "Option<f64>")]
+    #[serde(deserialize_with = "nan_from_null")]
     pub planned_arrival_s: f64,
 }
 
@@ -138,6 +151,7 @@ pub struct MovementEvent {
     pub _pad: [u8; 7],
     /// Null in the recording when a malformed message carried NaN (fault injection).
     #[schemars(with = "Option<f64>")]
+    #[serde(deserialize_with = "nan_from_null")]
     pub start_s: f64,
     /// J2735 minEndTime and maxEndTime (equal for a fixed-time controller).
     pub min_end_s: f64,
@@ -172,6 +186,7 @@ pub struct Map {
     pub intersection_id: u32,
     /// Null in the recording when a malformed message carried NaN (fault injection).
     #[schemars(with = "Option<f64>")]
+    #[serde(deserialize_with = "nan_from_null")]
     pub stop_line_m: f64,
     pub lane_count: u32,
     pub _pad: u32,
@@ -203,6 +218,7 @@ pub struct Command {
     /// The planned stop-line arrival the controller follows; NaN if none.
     /// NaN when absent, which JSON writes as null.
     #[schemars(with = "Option<f64>")]
+    #[serde(deserialize_with = "nan_from_null")]
     pub planned_arrival_s: f64,
 }
 
@@ -272,14 +288,19 @@ pub struct PlanEntry {
     pub _pad: [u8; 4],
     /// Null in the recording when a malformed message carried NaN (fault injection).
     #[schemars(with = "Option<f64>")]
+    #[serde(deserialize_with = "nan_from_null")]
     pub planned_arrival_s: f64,
     /// Planned arrival of `predecessor_id` (NaN for the cluster leader).
     /// NaN when absent, which JSON writes as null.
     #[schemars(with = "Option<f64>")]
+    #[serde(deserialize_with = "nan_from_null")]
     pub predecessor_arrival_s: f64,
     /// Last planned arrival of the cluster: the leader holds its speed until then.
+    #[serde(deserialize_with = "nan_from_null")]
     pub cluster_last_arrival_s: f64,
+    #[serde(deserialize_with = "nan_from_null")]
     pub green_start_s: f64,
+    #[serde(deserialize_with = "nan_from_null")]
     pub green_end_s: f64,
 }
 
@@ -511,5 +532,44 @@ mod tests {
             assert_eq!(serde_json::to_value(r).unwrap(), r.name());
         }
         assert_eq!(ModeReason::from_u8(99), None);
+    }
+
+    /// The recorded JSON decodes into the type that was recorded, NaN (written as
+    /// null) included: the offline tools read with the writer's own schema.
+    #[test]
+    fn recorded_json_reads_back_as_the_recorded_type() {
+        let e = PlanEntry {
+            k: 7,
+            plan_id: 3,
+            id: 2,
+            predecessor_id: NO_CAR,
+            discharge: 1,
+            planned_arrival_s: f64::NAN,
+            predecessor_arrival_s: f64::NAN,
+            green_start_s: 30.0,
+            ..PlanEntry::default()
+        };
+        let json = serde_json::to_string(&e).unwrap();
+        assert!(json.contains(r#""planned_arrival_s":null"#), "{json}");
+        let back: PlanEntry = serde_json::from_str(&json).unwrap();
+        assert!(back.planned_arrival_s.is_nan() && back.predecessor_arrival_s.is_nan());
+        let finite = |p: PlanEntry| PlanEntry {
+            planned_arrival_s: 0.0,
+            predecessor_arrival_s: 0.0,
+            ..p
+        };
+        assert_eq!(finite(back), finite(e));
+
+        let s = Sensed {
+            k: 9,
+            gap_m: f64::NAN,
+            rel_speed_mps: f64::NAN,
+            lead_accel_mps2: f64::NAN,
+            speed_mps: 12.5,
+            ..Sensed::default()
+        };
+        let back: Sensed = serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();
+        assert!(back.gap_m.is_nan() && back.rel_speed_mps.is_nan());
+        assert_eq!((back.k, back.speed_mps), (9, 12.5));
     }
 }

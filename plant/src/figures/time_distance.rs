@@ -4,8 +4,8 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Result;
-use serde_json::Value;
+use anyhow::{Context, Result};
+use shared::msg::Sensed;
 
 use crate::figures::diagram::{self, Diagram, SignalBand, Trajectory};
 use crate::recording::reader::{ReadError, run_fleet, run_metadata};
@@ -44,19 +44,17 @@ pub fn time_distance(recording: &Path, stem: &Path, title: &str) -> Result<(Path
         if !topic.ends_with("/sensed") {
             return Ok(true);
         }
-        let v: Value = serde_json::from_slice(&msg.data)?;
-        let k = v["k"].as_u64().unwrap_or(0);
-        if v["finished"].as_u64() == Some(1) || !k.is_multiple_of(every) {
+        let v: Sensed = serde_json::from_slice(&msg.data)
+            .with_context(|| format!("decoding a message on {topic}"))?;
+        if v.finished == 1 || !v.k.is_multiple_of(every) {
             return Ok(true);
         }
-        let id = v["id"].as_u64().unwrap_or(0) as u32;
-        let Some(t) = trajectories.iter_mut().find(|t| t.id == id) else {
+        let Some(t) = trajectories.iter_mut().find(|t| t.id == v.id) else {
             return Ok(true);
         };
-        let time_s = v["t_s"].as_f64().unwrap_or(0.0);
-        let x = v["x_front_m"].as_f64().unwrap_or(f64::NAN);
+        let (time_s, x) = (v.t_s, v.x_front_m);
         // A car that changed lanes is drawn in the lane it crossed in.
-        t.lane = v["lane"].as_u64().unwrap_or(t.lane as u64) as usize;
+        t.lane = usize::from(v.lane);
         t.points.push((time_s, fleet.road.stop_line_m - x));
         end_s = end_s.max(time_s);
         Ok(true)

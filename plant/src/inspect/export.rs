@@ -13,10 +13,10 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
-use serde_json::{Value, json};
+use serde_json::json;
 use shared::emissions::EmissionClass;
 use shared::fleet::Fleet;
-use shared::msg::Mode;
+use shared::msg::{Command, Mode, Sensed};
 
 use crate::inspect::metrics;
 
@@ -151,16 +151,9 @@ impl CarOut {
     }
 }
 
-fn num(v: &Value, key: &str, topic: &str) -> Result<f64> {
-    v.get(key)
-        .and_then(Value::as_f64)
-        .ok_or_else(|| anyhow!("a message on {topic} has no number `{key}`: {v}"))
-}
-
-fn int(v: &Value, key: &str, topic: &str) -> Result<u64> {
-    v.get(key)
-        .and_then(Value::as_u64)
-        .ok_or_else(|| anyhow!("a message on {topic} has no integer `{key}`: {v}"))
+/// A message decoded as the type that was recorded.
+fn decode<T: serde::de::DeserializeOwned>(data: &[u8], topic: &str) -> Result<T> {
+    serde_json::from_slice(data).with_context(|| format!("decoding a message on {topic}"))
 }
 
 /// [`export_csv`]: the metrics pass, then one streaming pass for the trajectories.
@@ -198,11 +191,8 @@ fn export_streaming(recording: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
         if car.done {
             return Ok(true);
         }
-        let v: Value = serde_json::from_slice(&msg.data)
-            .with_context(|| format!("decoding a message on {topic}"))?;
-        let k = int(&v, "k", topic)?;
         if kind == "cmd" {
-            let mode = u8::try_from(int(&v, "mode", topic)?).unwrap_or(u8::MAX);
+            let Command { k, mode, .. } = decode(&msg.data, topic)?;
             match &car.pending {
                 Some(s) if s.k == k => {
                     let s = car.pending.take().expect("matched Some");
@@ -212,6 +202,8 @@ fn export_streaming(recording: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
             }
             return Ok(true);
         }
+        let v: Sensed = decode(&msg.data, topic)?;
+        let k = v.k;
         if car.last_k.is_some_and(|last| k <= last) {
             bail!(
                 "{topic}: tick {k} after tick {}: the messages are not in time order",
@@ -220,17 +212,17 @@ fn export_streaming(recording: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
         }
         car.last_k = Some(k);
         car.flush_pending(lanes, stop_line_m)?;
-        if int(&v, "finished", topic)? == 1 {
+        if v.finished == 1 {
             car.done = true;
             return Ok(true);
         }
         let sample = Sample {
             k,
-            t_s: num(&v, "t_s", topic)?,
-            lane: int(&v, "lane", topic)? as usize,
-            x_front_m: num(&v, "x_front_m", topic)?,
-            speed_mps: num(&v, "speed_mps", topic)?,
-            accel_mps2: num(&v, "accel_mps2", topic)?,
+            t_s: v.t_s,
+            lane: usize::from(v.lane),
+            x_front_m: v.x_front_m,
+            speed_mps: v.speed_mps,
+            accel_mps2: v.accel_mps2,
         };
         match car.cmd {
             Some((ck, mode)) if ck == k => car.write(&sample, lanes, stop_line_m, Some(mode))?,
@@ -496,7 +488,7 @@ mod tests {
         .concat();
         assert_eq!(car2, format!("{CSV_HEADER}\n{want2}"));
 
-        let doc: Value =
+        let doc: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&paths[2]).unwrap()).unwrap();
         let m = metrics::from_file(&file).unwrap();
         assert_eq!(doc["class"], "PC_petrol_Euro-4");

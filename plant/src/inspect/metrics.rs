@@ -6,15 +6,16 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Context, Result, anyhow};
 use serde::Serialize;
-use serde_json::Value;
 use shared::dynamics;
 use shared::emissions::{EmissionClass, Emissions};
 use shared::fleet::Fleet;
+use shared::msg::{PlanEntry, Role};
 use shared::signal::PhaseState;
 
 use crate::recording::reader::Item;
+use crate::recording::tally::{DecisionOutcomes, RadioTally, find};
 use crate::recording::writer::{RUN_METADATA, topic};
 use crate::world::{EventKind, PlantEvent};
 
@@ -145,14 +146,10 @@ struct Acc {
     cross: Option<(f64, Option<u32>, bool)>,
 }
 
-/// A message as JSON (the slow path: plan entries and events are few).
-fn decode(msg: &mcap::Message<'_>) -> Result<Value> {
+/// A message decoded as the type that was recorded (plan entries and events: few).
+fn decode<T: serde::de::DeserializeOwned>(msg: &mcap::Message<'_>) -> Result<T> {
     serde_json::from_slice(&msg.data)
         .with_context(|| format!("decoding a message on {}", msg.channel.topic))
-}
-
-fn f(v: &Value, key: &str) -> Option<f64> {
-    v.get(key).and_then(Value::as_f64)
 }
 
 /// Metrics of the recording at `path`, in one streaming pass. A recording cut short
@@ -204,12 +201,10 @@ struct Pass {
     classes: Vec<EmissionClass>,
     collisions: u32,
     red: u32,
-    sent: u64,
-    receptions: u64,
+    radio: RadioTally,
     /// Delivered receptions by latency in plant ticks (latencies are quantised to
     /// the step, so this is exact and its size bounded by the largest latency).
     latency_ticks: BTreeMap<u64, u64>,
-    dropped: BTreeMap<String, u64>,
     last_ns: u64,
 }
 
@@ -248,10 +243,8 @@ impl Pass {
             classes,
             collisions: 0,
             red: 0,
-            sent: 0,
-            receptions: 0,
+            radio: RadioTally::default(),
             latency_ticks: BTreeMap::new(),
-            dropped: BTreeMap::new(),
             last_ns: 0,
         })
     }
@@ -263,14 +256,10 @@ impl Pass {
             return self.vehicle_message(rest, msg);
         }
         match topic {
-            topic::SPAT | topic::MAP => self.sent += 1,
+            topic::SPAT | topic::MAP => self.radio.broadcast(),
             topic::PLAN => self.plan_entry(&decode(msg)?),
-            topic::DECISIONS => self.decisions(msg)?,
-            topic::EVENTS => {
-                let e: PlantEvent = serde_json::from_slice(&msg.data)
-                    .with_context(|| format!("decoding a message on {topic}"))?;
-                self.event(&e);
-            }
+            topic::DECISIONS => self.decisions(&DecisionOutcomes::decode(&msg.data, topic)?),
+            topic::EVENTS => self.event(&decode(msg)?),
             _ => {}
         }
         Ok(())
@@ -299,62 +288,50 @@ impl Pass {
                 let params = &self.fleet.cars[i].params;
                 sensed(&mut self.acc[i], &v, params, &self.classes[i], self.step_s)
             }
-            "bsm" => self.sent += 1,
+            "bsm" => self.radio.broadcast(),
             _ => {}
         }
         Ok(())
     }
 
     /// A plan entry: the slot a car was last planned, until it crosses.
-    fn plan_entry(&mut self, v: &Value) {
-        let car = v["id"].as_u64().unwrap_or(0) as u32;
-        let Some(&i) = self.index.get(&car) else {
+    fn plan_entry(&mut self, e: &PlanEntry) {
+        let Some(&i) = self.index.get(&e.id) else {
             return;
         };
         if self.acc[i].cross.is_some() {
             return;
         }
-        let role = match v["role"].as_u64() {
-            Some(0) => "cluster_leader",
-            Some(1) => "string_leader",
+        let role = match Role::from_u8(e.role) {
+            Some(Role::ClusterLeader) => "cluster_leader",
+            Some(Role::StringLeader) => "string_leader",
             _ => "follower",
         };
-        let lane = v["lane"].as_u64().unwrap_or(0) as usize;
         self.acc[i].plan = Some(PlannedSlot {
-            plan_id: v["plan_id"].as_u64().unwrap_or(0) as u32,
-            cluster: v["cluster"].as_u64().unwrap_or(0) as u32,
+            plan_id: e.plan_id,
+            cluster: e.cluster,
             role: role.to_string(),
-            lane: self.fleet.road.lanes.get(lane).cloned().unwrap_or_default(),
-            seq: v["seq"].as_u64().unwrap_or(0) as u32,
-            arrival_s: f(v, "planned_arrival_s").unwrap_or(f64::NAN),
-            discharge: v["discharge"].as_u64() == Some(1),
+            lane: self
+                .fleet
+                .road
+                .lanes
+                .get(usize::from(e.lane))
+                .cloned()
+                .unwrap_or_default(),
+            seq: u32::from(e.seq),
+            arrival_s: e.planned_arrival_s,
+            discharge: e.discharge == 1,
         });
     }
 
     /// One receiver's decisions of a tick: receptions, latencies, drops by reason.
-    fn decisions(&mut self, msg: &mcap::Message<'_>) -> Result<()> {
-        let topic = msg.channel.topic.as_str();
-        let v = match DecisionFields::scan(&msg.data) {
-            Some(v) => v,
-            None => serde_json::from_slice(&msg.data)
-                .with_context(|| format!("decoding a message on {topic}"))?,
-        };
-        if v.delivered.len() != v.reason.len() || v.delivered.len() != v.latency_ticks.len() {
-            bail!("a message on {topic} has columns of different lengths");
-        }
-        for ((&delivered, &reason), &latency) in
-            v.delivered.iter().zip(&v.reason).zip(&v.latency_ticks)
-        {
-            self.receptions += 1;
+    fn decisions(&mut self, o: &DecisionOutcomes) {
+        self.radio.outcomes(o);
+        for (&delivered, &latency) in o.delivered.iter().zip(&o.latency_ticks) {
             if delivered == 1 {
                 *self.latency_ticks.entry(latency).or_insert(0) += 1;
-            } else {
-                let name = shared::radio::reason_of(reason)
-                    .map_or("unknown".to_string(), |r| r.as_str().to_string());
-                *self.dropped.entry(name).or_insert(0) += 1;
             }
         }
-        Ok(())
     }
 
     /// A plant event (decoded as the type the plant records): collisions, red-light
@@ -391,10 +368,8 @@ impl Pass {
             classes,
             collisions,
             red,
-            sent,
-            receptions,
+            radio,
             latency_ticks,
-            dropped,
             last_ns,
             ..
         } = self;
@@ -428,7 +403,12 @@ impl Pass {
             })
             .collect();
         let totals = totals_of(&vehicles, collisions, red);
-        let delivered: u64 = latency_ticks.values().sum();
+        let RadioTally {
+            delivered,
+            dropped,
+            receptions,
+            sent,
+        } = radio;
         let latency_sum_ms: f64 = latency_ticks
             .iter()
             .map(|(t, n)| *t as f64 * step_s * 1e3 * *n as f64)
@@ -517,50 +497,6 @@ impl SensedFields {
             gap_m,
         })
     }
-}
-
-impl DecisionFields {
-    /// The three columns straight from the JSON the recorder writes (see
-    /// [`SensedFields::scan`]): the other five columns, a number per decision each,
-    /// need not be parsed at all.
-    fn scan(data: &[u8]) -> Option<Self> {
-        fn column<T: std::str::FromStr>(data: &[u8], key: &[u8]) -> Option<Vec<T>> {
-            let from = find(data, key)? + key.len();
-            let len = data.get(from..)?.iter().position(|&c| c == b']')?;
-            let body = std::str::from_utf8(data.get(from..from + len)?).ok()?;
-            if body.is_empty() {
-                return Some(Vec::new());
-            }
-            body.split(',').map(|v| v.parse().ok()).collect()
-        }
-        Some(Self {
-            delivered: column(data, b"\"delivered\":[")?,
-            reason: column(data, b"\"reason\":[")?,
-            latency_ticks: column(data, b"\"latency_ticks\":[")?,
-        })
-    }
-}
-
-/// Where `needle` first occurs in `hay`.
-fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
-    let (&first, rest) = needle.split_first()?;
-    let mut from = 0;
-    while let Some(i) = hay.get(from..)?.iter().position(|&b| b == first) {
-        let at = from + i;
-        if hay.get(at + 1..at + needle.len()) == Some(rest) {
-            return Some(at);
-        }
-        from = at + 1;
-    }
-    None
-}
-
-/// The columns of a recorded `DecisionBatch` the metrics use.
-#[derive(Debug, PartialEq, serde::Deserialize)]
-struct DecisionFields {
-    delivered: Vec<u8>,
-    reason: Vec<u8>,
-    latency_ticks: Vec<u64>,
 }
 
 fn sensed(
@@ -715,7 +651,7 @@ pub fn table(m: &Metrics) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shared::msg::{Decision, Sensed};
+    use shared::msg::Sensed;
 
     /// The fast path reads what serde reads, on what the recorder writes.
     #[test]
@@ -739,27 +675,5 @@ mod tests {
         // Anything else falls back to serde.
         assert_eq!(SensedFields::scan(br#"{"lane": 1}"#), None);
         assert_eq!(SensedFields::scan(b"garbage"), None);
-    }
-
-    #[test]
-    fn the_decision_scan_agrees_with_serde() {
-        let d: Vec<Decision> = (0..4u8)
-            .map(|i| Decision {
-                sender: u32::from(i),
-                delivered: i % 2,
-                reason: if i % 2 == 1 { 0 } else { 3 },
-                latency_ticks: u32::from(i),
-                distance_m: 1.5 * f64::from(i),
-                ..Decision::default()
-            })
-            .collect();
-        for batch in [&d[..], &d[..0]] {
-            let json =
-                serde_json::to_vec(&crate::recording::writer::DecisionBatch::of(5, 2, batch))
-                    .unwrap();
-            let by_serde: DecisionFields = serde_json::from_slice(&json).unwrap();
-            assert_eq!(DecisionFields::scan(&json), Some(by_serde));
-        }
-        assert_eq!(DecisionFields::scan(br#"{"delivered":[1,x]}"#), None);
     }
 }

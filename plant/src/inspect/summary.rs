@@ -14,10 +14,11 @@ use std::path::Path;
 use anyhow::{Context, Result, anyhow};
 use mcap::records::Record;
 use serde::Serialize;
-use serde_json::Value;
 
 use crate::recording::reader::{self, Item};
+use crate::recording::tally::{DecisionOutcomes, RadioTally};
 use crate::recording::writer::{RUN_METADATA, RUN_TOTALS_METADATA, topic};
+use crate::world::{EventKind, PlantEvent};
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct TopicSummary {
@@ -27,16 +28,6 @@ pub struct TopicSummary {
     pub rate_hz: f64,
     pub first_s: Option<f64>,
     pub last_s: Option<f64>,
-}
-
-#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq, Default)]
-pub struct RadioTotals {
-    /// Broadcasts recorded (BSM, SPaT, MAP).
-    pub sent: u64,
-    /// Receptions decided by the receivers' channels.
-    pub receptions: u64,
-    pub delivered: u64,
-    pub dropped: BTreeMap<String, u64>,
 }
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -63,7 +54,7 @@ pub struct Summary {
     pub sim_duration_s: f64,
     pub messages: u64,
     pub topics: Vec<TopicSummary>,
-    pub radio: RadioTotals,
+    pub radio: RadioTally,
     pub events: BTreeMap<String, u64>,
     pub mode_changes: BTreeMap<String, u64>,
 }
@@ -235,7 +226,7 @@ fn identity(path: &Path, bytes: u64, run: &BTreeMap<String, String>) -> Summary 
         sim_duration_s: 0.0,
         messages: 0,
         topics: Vec::new(),
-        radio: RadioTotals::default(),
+        radio: RadioTally::default(),
         events: BTreeMap::new(),
         mode_changes: BTreeMap::new(),
     }
@@ -244,17 +235,18 @@ fn identity(path: &Path, bytes: u64, run: &BTreeMap<String, String>) -> Summary 
 fn fast(path: &Path, bytes: u64, ix: Indexed) -> Result<Summary> {
     let mut s = identity(path, bytes, &ix.run);
     let totals = &ix.totals;
-    let json = |k: &str| -> Result<Value> {
+    fn entry<T: serde::de::DeserializeOwned>(
+        totals: &BTreeMap<String, String>,
+        k: &str,
+        path: &Path,
+    ) -> Result<T> {
         let t = totals
             .get(k)
             .ok_or_else(|| anyhow!("{}: `run_totals` lacks `{k}`", path.display()))?;
         serde_json::from_str(t).with_context(|| format!("`run_totals` `{k}`"))
-    };
-    let spans: BTreeMap<String, (u64, u64)> = serde_json::from_value(json("channel_span_ns")?)?;
-    let end_ns: u64 = totals
-        .get("sim_end_ns")
-        .and_then(|t| t.parse().ok())
-        .unwrap_or(0);
+    }
+    let spans: BTreeMap<String, (u64, u64)> = entry(totals, "channel_span_ns", path)?;
+    let end_ns: u64 = entry(totals, "sim_end_ns", path)?;
     s.sim_duration_s = end_ns as f64 * 1e-9;
     s.messages = ix.messages;
     for (id, topic) in &ix.topics {
@@ -263,9 +255,9 @@ fn fast(path: &Path, bytes: u64, ix: Indexed) -> Result<Summary> {
         s.topics
             .push(topic_row(topic, n, span.copied(), s.sim_duration_s));
     }
-    s.radio = serde_json::from_value(json("radio")?)?;
-    s.events = serde_json::from_value(json("events")?)?;
-    s.mode_changes = serde_json::from_value(json("mode_changes")?)?;
+    s.radio = entry(totals, "radio", path)?;
+    s.events = entry(totals, "events", path)?;
+    s.mode_changes = entry(totals, "mode_changes", path)?;
     sort_topics(&mut s.topics);
     Ok(s)
 }
@@ -300,7 +292,7 @@ fn sort_topics(topics: &mut [TopicSummary]) {
 fn scan(path: &Path, bytes: u64) -> Result<Summary> {
     let mut run = BTreeMap::new();
     let mut per_topic: BTreeMap<String, (u64, u64, u64)> = BTreeMap::new();
-    let mut radio = RadioTotals::default();
+    let mut radio = RadioTally::default();
     let mut events: BTreeMap<String, u64> = BTreeMap::new();
     let mut modes: BTreeMap<String, u64> = BTreeMap::new();
     let mut messages = 0u64;
@@ -320,30 +312,16 @@ fn scan(path: &Path, bytes: u64) -> Result<Summary> {
                 e.1 = e.1.min(msg.log_time);
                 e.2 = e.2.max(msg.log_time);
                 if t == topic::SPAT || t == topic::MAP || t.ends_with("/bsm") {
-                    radio.sent += 1;
+                    radio.broadcast();
                 } else if t == topic::DECISIONS {
-                    let v: Value = serde_json::from_slice(&msg.data)?;
-                    let column = |key: &str| v[key].as_array().cloned().unwrap_or_default();
-                    let reasons = column("reason");
-                    for (i, delivered) in column("delivered").iter().enumerate() {
-                        radio.receptions += 1;
-                        if delivered.as_u64() == Some(1) {
-                            radio.delivered += 1;
-                        } else {
-                            let code = reasons.get(i).and_then(Value::as_u64).unwrap_or(0) as u8;
-                            let why =
-                                shared::radio::reason_of(code).map_or("unknown", |r| r.as_str());
-                            *radio.dropped.entry(why.to_string()).or_insert(0) += 1;
-                        }
-                    }
+                    radio.outcomes(&DecisionOutcomes::decode(&msg.data, t)?);
                 } else if t == topic::EVENTS {
-                    let v: Value = serde_json::from_slice(&msg.data)?;
-                    let kind = v["kind"].as_str().unwrap_or("unknown").to_string();
-                    if kind == "mode_change" {
-                        let r = v["reason"].as_str().unwrap_or("unknown").to_string();
-                        *modes.entry(r).or_insert(0) += 1;
+                    let e: PlantEvent = serde_json::from_slice(&msg.data)
+                        .with_context(|| format!("decoding a message on {t}"))?;
+                    if let EventKind::ModeChange { reason, .. } = &e.kind {
+                        *modes.entry(reason.name().to_string()).or_insert(0) += 1;
                     }
-                    *events.entry(kind).or_insert(0) += 1;
+                    *events.entry(e.kind.name().to_string()).or_insert(0) += 1;
                 }
             }
         }
@@ -372,12 +350,19 @@ fn manifest(path: &Path, s: &mut Summary) {
     let Ok(text) = std::fs::read_to_string(&side) else {
         return;
     };
-    let Ok(v) = serde_json::from_str::<Value>(&text) else {
+    /// The manifest's fields the summary shows (the launcher writes more).
+    #[derive(serde::Deserialize)]
+    struct Side {
+        recorded_at_utc: Option<String>,
+        processes: Option<Vec<serde::de::IgnoredAny>>,
+        run_id: Option<String>,
+    }
+    let Ok(v) = serde_json::from_str::<Side>(&text) else {
         return;
     };
-    s.recorded_at_utc = v["recorded_at_utc"].as_str().map(str::to_string);
-    s.processes = v["processes"].as_array().map(Vec::len);
-    s.run_id = v["run_id"].as_str().map(str::to_string);
+    s.recorded_at_utc = v.recorded_at_utc;
+    s.processes = v.processes.as_ref().map(Vec::len);
+    s.run_id = v.run_id;
 }
 
 /// The human-readable summary.

@@ -2,4 +2,5 @@
 //! reader (used by every offline tool) are the two sides of one format.
 
 pub mod reader;
+pub mod tally;
 pub mod writer;

@@ -19,6 +19,7 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use shared::msg::{Bsm, Command, Decision, Map, PlanEntry, Sensed, Spat, Tick};
 
+use crate::recording::tally::RadioTally;
 use crate::world::PlantEvent;
 
 /// What the lockstep loop hands the writer. `k` is the tick it belongs to.
@@ -537,10 +538,7 @@ pub const RUN_TOTALS_METADATA: &str = "run_totals";
 struct Totals {
     /// Per channel id: first and last log time (ns).
     span_ns: BTreeMap<u16, (u64, u64)>,
-    sent: u64,
-    receptions: u64,
-    delivered: u64,
-    dropped: BTreeMap<&'static str, u64>,
+    radio: RadioTally,
     events: BTreeMap<&'static str, u64>,
     mode_changes: BTreeMap<&'static str, u64>,
     last_ns: u64,
@@ -552,7 +550,7 @@ impl Totals {
         span.1 = span.1.max(time_ns);
         self.last_ns = self.last_ns.max(time_ns);
         match record {
-            Record::Bsm(..) | Record::Spat(_) | Record::Map(_) => self.sent += 1,
+            Record::Bsm(..) | Record::Spat(_) | Record::Map(_) => self.radio.broadcast(),
             Record::Event(e) => {
                 *self.events.entry(e.kind.name()).or_insert(0) += 1;
                 if let crate::world::EventKind::ModeChange { reason, .. } = &e.kind {
@@ -565,13 +563,7 @@ impl Totals {
 
     fn count_decisions(&mut self, d: &[Decision]) {
         for d in d {
-            self.receptions += 1;
-            if d.delivered == 1 {
-                self.delivered += 1;
-            } else {
-                let why = shared::radio::reason_of(d.reason).map_or("unknown", |r| r.as_str());
-                *self.dropped.entry(why).or_insert(0) += 1;
-            }
+            self.radio.reception(d.delivered == 1, d.reason);
         }
     }
 
@@ -584,15 +576,7 @@ impl Totals {
         let mut m = BTreeMap::new();
         let json = |v: serde_json::Value| v.to_string();
         m.insert("channel_span_ns".into(), json(serde_json::json!(spans)));
-        m.insert(
-            "radio".into(),
-            json(serde_json::json!({
-                "sent": self.sent,
-                "receptions": self.receptions,
-                "delivered": self.delivered,
-                "dropped": self.dropped,
-            })),
-        );
+        m.insert("radio".into(), json(serde_json::json!(self.radio)));
         m.insert("events".into(), json(serde_json::json!(self.events)));
         m.insert(
             "mode_changes".into(),
