@@ -5,11 +5,10 @@
 pub mod coop;
 pub mod planner;
 
-use shared::fleet::Fleet;
-use shared::msg::{Map, MovementEvent, SPAT_EVENTS, Spat};
+use shared::msg::{MovementEvent, SPAT_EVENTS, Spat};
 use shared::signal::SignalPlan;
 
-pub const INTERSECTION_ID: u32 = 1;
+pub use shared::msg::INTERSECTION_ID;
 
 /// SPaT at time `t_s`: the current phase and the ones after it (J2735 MovementEvent
 /// list), each with its start and min/max end time.
@@ -33,23 +32,10 @@ pub fn spat_at(plan: &SignalPlan, k: u64, t_s: f64, msg_cnt: u32) -> Spat {
     }
 }
 
-pub fn map_of(fleet: &Fleet, k: u64, msg_cnt: u32) -> Map {
-    Map {
-        k,
-        msg_cnt,
-        intersection_id: INTERSECTION_ID,
-        stop_line_m: fleet.road.stop_line_m,
-        lane_count: fleet.road.lanes.len() as u32,
-        _pad: 0,
-        lane_width_m: fleet.road.lane_width_m,
-        speed_limit_mps: fleet.road.speed_limit_mps,
-        rsu_x_m: fleet.road.stop_line_m,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use shared::fleet::Fleet;
     use shared::signal::PhaseState;
 
     #[test]

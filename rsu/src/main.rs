@@ -242,7 +242,7 @@ impl Rsu {
         }
         if k.is_multiple_of(self.map_period) {
             self.map_cnt += 1;
-            let mut map = rsu::map_of(&self.fleet, k, self.map_cnt);
+            let mut map = self.fleet.map_message(k, self.map_cnt);
             if malformed {
                 shared::radio::corrupt_map(&mut map, self.map_cnt);
             }

@@ -154,6 +154,22 @@ pub struct Car {
 }
 
 impl Fleet {
+    /// The MAP message of the fleet's intersection (the RSU broadcasts it; a car
+    /// carries the same on board).
+    pub fn map_message(&self, k: u64, msg_cnt: u32) -> crate::msg::Map {
+        crate::msg::Map {
+            k,
+            msg_cnt,
+            intersection_id: crate::msg::INTERSECTION_ID,
+            stop_line_m: self.road.stop_line_m,
+            lane_count: self.road.lanes.len() as u32,
+            _pad: 0,
+            lane_width_m: self.road.lane_width_m,
+            speed_limit_mps: self.road.speed_limit_mps,
+            rsu_x_m: self.road.stop_line_m,
+        }
+    }
+
     /// Parses and validates a fleet file's text. `file` names the file in messages.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Fleet, FleetError> {
         let raw: RawFleet = toml::from_str(text).map_err(|e| toml_error(&e, text, file))?;

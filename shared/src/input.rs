@@ -169,7 +169,14 @@ pub enum Bound {
     Probability,
     /// Nakagami m >= 0.5.
     NakagamiM,
+    /// A latency in [0, `MAX_LATENCY_MS`].
+    Latency,
 }
+
+/// The largest latency (ms) a fault plan may give: a message held longer is lost, not
+/// late, and every receiver sizes its hold buffers by the largest latency (at 1e12
+/// ms, 604 GB each).
+pub const MAX_LATENCY_MS: f64 = 10_000.0;
 
 impl Bound {
     /// What is wrong with `v` (its unit from its key, with a leading space), if
@@ -180,12 +187,18 @@ impl Bound {
         }
         match self {
             Bound::Positive if v <= 0.0 => Some(format!("must be greater than 0, got {v}{unit}")),
-            Bound::NonNegative if v < 0.0 => Some(format!("must not be negative, got {v}{unit}")),
+            Bound::NonNegative | Bound::Latency if v < 0.0 => {
+                Some(format!("must not be negative, got {v}{unit}"))
+            }
             Bound::Probability if !(0.0..=1.0).contains(&v) => {
                 Some(format!("must be a probability between 0 and 1, got {v}"))
             }
             Bound::NakagamiM if v < 0.5 => Some(format!(
                 "must be at least 0.5 (the Nakagami shape parameter), got {v}"
+            )),
+            Bound::Latency if v > MAX_LATENCY_MS => Some(format!(
+                "must be between 0 and {MAX_LATENCY_MS} ms (a message held longer is \
+                 lost, not late), got {v}{unit}"
             )),
             _ => None,
         }

@@ -54,7 +54,10 @@ pub struct Sensed {
     /// Blind-spot sensors: bit 0 set when a car is beside us (within
     /// `BLIND_SPOT_M` of our body) in lane - 1, bit 1 in lane + 1.
     pub blind_spot: u8,
-    pub _pad: [u8; 7],
+    /// Camera: the state of the signal head (`PhaseState::code`) while the stop line
+    /// is ahead within `SIGNAL_CAMERA_RANGE_M`; 0 when none is in view.
+    pub signal_seen: u8,
+    pub _pad: [u8; 6],
     /// Front bumper position on the road axis.
     pub x_front_m: f64,
     pub speed_mps: f64,
@@ -78,6 +81,10 @@ pub struct Sensed {
 
 /// Reach of the blind-spot sensors ahead of the front and behind the rear bumper (m).
 pub const BLIND_SPOT_M: f64 = 10.0;
+
+/// Range of the forward camera that reads the signal head (m, front bumper to stop
+/// line): traffic-light recognition is reliable to about 100 m.
+pub const SIGNAL_CAMERA_RANGE_M: f64 = 100.0;
 
 /// Ticks between a car's BSMs and the RSU's SPaTs (10 Hz): every car and the RSU
 /// send on the ticks `k` with `k % period == 0`, all on the same ticks (and the RSU's
@@ -172,6 +179,9 @@ pub struct Spat {
     /// events[0] is the current phase, then the ones after it.
     pub events: [MovementEvent; SPAT_EVENTS],
 }
+
+/// The id of a fleet's one intersection in its SPaT and MAP.
+pub const INTERSECTION_ID: u32 = 1;
 
 /// Intersection description (J2735 MAP, reduced): what a car needs to relate its
 /// position to the stop line. Broadcast by the RSU at 1 Hz.
@@ -330,7 +340,8 @@ pub enum Mode {
     /// speed from the car's own eco-approach to the last SPaT) until the reference is
     /// heard again.
     Acc = 8,
-    /// Coop-EAD cluster leader without SPaT: braking to stop at the line.
+    /// Braking to stop at the line: no green is known for the car's arrival (a
+    /// Coop-EAD cluster leader without SPaT, or the safety envelope).
     StopAtLine = 9,
     /// The car's process is gone: the plant holds its brakes until it stands.
     Halted = 10,
@@ -394,10 +405,23 @@ pub enum ModeReason {
     PlanExpired = 5,
     /// The car's own process died (set by the plant, which then drives the car).
     NodeFailed = 6,
+    /// The safety envelope: no green is proven for the car's arrival (no fresh SPaT
+    /// announces one, or the camera contradicts it, and the camera shows none near
+    /// enough), so the car stays able to stop at the line.
+    SignalUnproven = 7,
+    /// The safety envelope: the car would reach the line before the green it can make
+    /// begins.
+    AheadOfGreen = 8,
+    /// The safety envelope: the radar's car ahead could stop now and we would close
+    /// below d_safe; full braking, whatever the controller wanted.
+    RadarGap = 9,
+    /// Coop-EAD: no car heard for 1 s, so the plan's lane change cannot be judged
+    /// safe: driving as Ego-EAD in its own lane until the road is heard again.
+    V2vSilent = 10,
 }
 
 impl ModeReason {
-    pub const ALL: [ModeReason; 7] = [
+    pub const ALL: [ModeReason; 11] = [
         ModeReason::Nominal,
         ModeReason::NoPlan,
         ModeReason::ReferenceStale,
@@ -405,6 +429,10 @@ impl ModeReason {
         ModeReason::SpatLost,
         ModeReason::PlanExpired,
         ModeReason::NodeFailed,
+        ModeReason::SignalUnproven,
+        ModeReason::AheadOfGreen,
+        ModeReason::RadarGap,
+        ModeReason::V2vSilent,
     ];
 
     pub fn from_u8(v: u8) -> Option<ModeReason> {
@@ -420,6 +448,10 @@ impl ModeReason {
             ModeReason::SpatLost => "spat_lost",
             ModeReason::PlanExpired => "plan_expired",
             ModeReason::NodeFailed => "node_failed",
+            ModeReason::SignalUnproven => "signal_unproven",
+            ModeReason::AheadOfGreen => "ahead_of_green",
+            ModeReason::RadarGap => "radar_gap",
+            ModeReason::V2vSilent => "v2v_silent",
         }
     }
 }

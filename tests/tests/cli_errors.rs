@@ -138,6 +138,8 @@ fn fault_plan_errors_are_exit_2_naming_file_key_and_line() {
         ("[loss]\np = 0.1\nbogus = 1\n", "bogus", ":3:"),
         ("[loss]\np = 1.5\n", "loss.p", ":2:"),
         ("[latency]\nfixed_ms = -5.0\n", "latency.fixed_ms", ":2:"),
+        // Accepted once, then every child aborted allocating 604 GB of hold buffers.
+        ("[latency]\nfixed_ms = 1e12\n", "latency.fixed_ms", ":2:"),
         (
             "[[scheduled]]\nkind = \"radio_silent\"\ncar = 99\n",
             "scheduled[0].car",

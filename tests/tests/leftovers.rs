@@ -142,4 +142,46 @@ fn no_run_leaves_files_behind_and_a_killed_plant_is_cleaned_up_by_the_next_run()
         Vec::<String>::new(),
         "after the next run"
     );
+
+    killed_in_start_up(dir.path());
+}
+
+/// The plant killed during start-up, its first children just spawned: they die with
+/// it (they watch it from their first instruction), none is left blocked in its
+/// start-up. Once more the next run removes what they left.
+fn killed_in_start_up(dir: &std::path::Path) {
+    let mut c = plant();
+    c.args(["run", "--quiet", "--out"])
+        .arg(dir.join("startup.mcap"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null());
+    let mut child = c.spawn().unwrap();
+    let pid = child.id();
+    let spawned = Instant::now();
+    while children_of_run(pid).is_empty() {
+        assert!(
+            spawned.elapsed() < Duration::from_secs(60),
+            "no child started"
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    // SAFETY: kill(2) takes plain integers and touches no memory of ours.
+    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+    child.wait().unwrap();
+    let killed = Instant::now();
+    while !children_of_run(pid).is_empty() {
+        assert!(
+            killed.elapsed() < Duration::from_secs(2),
+            "children of a plant killed in start-up still alive after 2 s: {:?}",
+            children_of_run(pid)
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let o = run_ok(&["run", "--duration", "1"], &dir.join("after.mcap"));
+    assert!(o.status.success());
+    assert_eq!(
+        files_of_dead_runs(),
+        Vec::<String>::new(),
+        "after the run after a start-up kill"
+    );
 }

@@ -165,6 +165,48 @@ fn a_killed_car_stops_the_run_cleanly_or_is_braked_to_a_stop() {
     assert!(shm_entries_of(plant_pid).is_empty());
 }
 
+/// A car process that stops answering (SIGSTOP: alive, silent) fails as a dead one
+/// does: named, recorded as `node_failed`, killed, the run stopped with its manifest.
+#[test]
+fn a_hung_car_is_named_recorded_and_stops_the_run_with_its_manifest() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("hung.mcap");
+    let child = spawn_plant(&["run"], &out);
+    let plant_pid = child.id();
+    let start = Instant::now();
+    let pid = loop {
+        if let Some(p) = vehicle_pid(plant_pid, 7) {
+            break p;
+        }
+        assert!(start.elapsed() < Duration::from_secs(30), "no vehicle 7");
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    wait_for_recording(&out, MID_APPROACH_BYTES);
+    // SAFETY: kill(2) takes plain integers and touches no memory of ours.
+    unsafe { libc::kill(pid as i32, libc::SIGSTOP) };
+    let o = wait_out(child);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("vehicle 7"), "{err}");
+    assert!(err.contains("no answer"), "{err}");
+    let failed: Vec<Value> = events(&out)
+        .into_iter()
+        .filter(|e| e["msg"]["kind"] == "node_failed")
+        .collect();
+    assert_eq!(failed.len(), 1, "{failed:?}");
+    assert_eq!(failed[0]["msg"]["car"], 7);
+    assert!(
+        failed[0]["msg"]["status"]
+            .as_str()
+            .is_some_and(|s| s.contains("no answer") && s.contains("killed")),
+        "{failed:?}"
+    );
+    for p in manifest(&out)["processes"].as_array().unwrap() {
+        assert!(!process_alive(p["pid"].as_u64().unwrap() as u32), "{p}");
+    }
+    assert!(shm_entries_of(plant_pid).is_empty());
+}
+
 #[test]
 fn a_killed_rsu_is_recorded_and_the_cars_fall_back_safely() {
     let dir = tempfile::tempdir().unwrap();

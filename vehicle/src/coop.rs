@@ -81,6 +81,8 @@ const GUARD_LATE_S: f64 = 0.05;
 /// A stale BSM's car is assumed anywhere from this far behind where it was last
 /// heard to this far ahead plus what it could have driven since (m).
 const STALE_EXCLUSION_M: f64 = 50.0;
+/// Largest acceleration (m/s^2, either sign) a car may start a lane change with.
+const LANE_CHANGE_ACCEL_MPS2: f64 = 0.5;
 /// Extra margin (m) over d_safe a lane change demands throughout the manoeuvre.
 const LANE_CHANGE_MARGIN_M: f64 = 1.0;
 /// What a follower leaves beyond the blind-spot sensor's reach behind a predecessor
@@ -138,7 +140,11 @@ impl CoopController {
         mut cmd: Command,
     ) -> Command {
         cmd.mode = Mode::LaneChange as u8;
+        // A lane change runs at constant speed, and is judged safe at it: none starts
+        // while the car still accelerates or brakes (at the jerk bound, +3.3 m/s^2 took
+        // 1.6 s to die away, and a car that changed lanes so ran into one braking).
         let starts = s.changing_lane == 0
+            && s.accel_mps2.abs() <= LANE_CHANGE_ACCEL_MPS2
             && self.lane_change_leaves_room_to_stop(s, d_m)
             && self.lane_change_is_safe(s, plan.lane, inbox);
         if starts {
@@ -212,8 +218,24 @@ impl CoopController {
             return self.fallback(s, inbox, None, ModeReason::PlanExpired);
         }
 
+        // A lane change needs the cars of the other lane heard (`lane_change_is_safe`):
+        // with no car heard lately the radio is deaf, and a car waiting for the gap
+        // stood at the line for good, its lane blocked behind it. It drives on in its
+        // own lane as Ego-EAD until it hears the road again.
+        if plan.lane != s.lane
+            && s.changing_lane == 0
+            && d_m > 0.0
+            && !self.hears_the_road(s, inbox)
+        {
+            self.leader = None;
+            return self.fallback(s, inbox, None, ModeReason::V2vSilent);
+        }
+
         // Lane change first (Sec. III.C): at constant speed, into a safe gap only.
-        if plan.lane != s.lane || s.changing_lane == 1 {
+        // Not once past the line: the planned lane is the approach's, and a car that
+        // crossed in another one (the gap never came) and waited there for it stood in
+        // the intersection for good, its lane blocked behind it.
+        if (plan.lane != s.lane && d_m > 0.0) || s.changing_lane == 1 {
             return self.lane_change(s, &plan, inbox, d_m, v_lim, cmd);
         }
 
@@ -312,6 +334,14 @@ impl CoopController {
         let earliest =
             shared::arrival::earliest_time_to_arrival_smooth(d_m.max(0.0), s.speed_mps, &limits);
         crate::stop_line_guard(s.t_s, d_m, earliest, Some(&w), GUARD_LATE_S)
+    }
+
+    /// Some car's BSM heard within the extrapolation limit: the radio is not deaf.
+    fn hears_the_road(&self, s: &Sensed, inbox: &Inbox) -> bool {
+        inbox
+            .bsms()
+            .iter()
+            .any(|b| self.age_s(s, b) <= EXTRAPOLATION_LIMIT_S)
     }
 
     fn age_k_s(&self, s: &Sensed, sent_k: u64) -> f64 {
@@ -511,6 +541,13 @@ impl CoopController {
         // The blind-spot sensor first: a car beside us we may not have heard.
         let side_bit = if lane < s.lane { 1 } else { 2 };
         if s.blind_spot & side_bit != 0 {
+            return false;
+        }
+        // The blind-spot sensor reaches 10 m; a car closing from further back is known
+        // only by its BSMs. Hearing no car at all lately is not an empty lane but a
+        // deaf radio (V2V down, a burst): no lane change on it. (Without V2V a car
+        // once changed in front of one closing at 7.7 m/s, which came to 0.58 m.)
+        if !self.hears_the_road(s, inbox) {
             return false;
         }
         // A car in that lane we have not heard from for longer than we would

@@ -24,6 +24,9 @@ const K_POS: f64 = 0.25;
 
 /// A target that moved by less than this is not worth a new profile.
 const REPLAN_S: f64 = 0.01;
+/// Acceleration (m/s^2) a car that has heard nothing takes back to its speed after a
+/// stop.
+const RESUME_ACCEL_MPS2: f64 = 1.0;
 
 #[derive(Debug, Clone, Copy)]
 struct Plan {
@@ -88,13 +91,17 @@ impl EgoController {
             return cmd;
         }
         let (Some(map), Some(_)) = (inbox.map, inbox.spat) else {
-            // Nothing heard yet: hold speed, mind the gap.
+            // Nothing heard yet: hold the speed the car came with (back to it after
+            // a stop), mind the gap; the safety envelope stops it at the line unless
+            // its camera proves a green.
             let p = &self.params;
+            let v_cruise = *self.v_depart_mps.get_or_insert(s.speed_mps);
             let mut cap = gap_cap(s, p, GapPolicy::ego(self.headway_s)).unwrap_or(f64::INFINITY);
             if emergency_brake_needed(s, p, self.step_s) {
                 cap = -p.d_max_mps2;
             }
-            cmd.accel_mps2 = cap.min(0.0).clamp(-p.d_max_mps2, p.a_max_mps2);
+            let hold = (K_SPEED * (v_cruise - s.speed_mps)).min(RESUME_ACCEL_MPS2);
+            cmd.accel_mps2 = hold.min(cap).clamp(-p.d_max_mps2, p.a_max_mps2);
             return cmd;
         };
         let v_lim = map.speed_limit_mps;
@@ -119,6 +126,14 @@ impl EgoController {
                 Mode::Departing as u8
             };
             cmd.planned_arrival_s = plan.target_s;
+        } else if d_m <= 0.0 {
+            // Past the line with no profile (the car came through without one: it had
+            // no green to plan for, and crossed as committed or on its camera): clear
+            // the intersection back to cruise speed. Holding its speed, a car that
+            // crossed at a crawl or stood would never leave.
+            let v_cruise = self.v_depart_mps.unwrap_or(v_lim);
+            a = shared::arrival::departure_accel_mps2(s.speed_mps, v_cruise);
+            cmd.mode = Mode::Departing as u8;
         }
         // Cross only in the green the plan aims at (or its yellow, if already there).
         let window = self

@@ -1,5 +1,5 @@
-//! What a vehicle has received through the channel: the latest SPaT and MAP, and the
-//! latest BSM of every other car. Order of arrival within a tick does not matter: the
+//! What a vehicle has received through the channel: the latest SPaT and MAP (before
+//! any MAP, the on-board map's), and the latest BSM of every other car. Order of arrival within a tick does not matter: the
 //! newest message (by its count) wins, so a run does not depend on scheduling.
 
 use shared::msg::{Bsm, Map, PlanEntry, Spat};
@@ -23,6 +23,20 @@ impl Inbox {
             map: None,
             plan: None,
             bsms: Vec::with_capacity(cars),
+        }
+    }
+
+    /// An inbox whose MAP, until one is heard, is the car's on-board map of the
+    /// intersection (`msg_cnt` 0: the RSU's first MAP, count 1, replaces it). A car
+    /// knows where the stop line is before the radio tells it; what it cannot know
+    /// without a SPaT is when it may cross.
+    pub fn with_onboard_map(cars: usize, onboard: Map) -> Self {
+        Self {
+            map: Some(Map {
+                msg_cnt: 0,
+                ..onboard
+            }),
+            ..Self::with_capacity(cars)
         }
     }
 

@@ -4,11 +4,13 @@
 
 pub mod coop;
 pub mod ego;
+pub mod envelope;
 pub mod gap;
 pub mod inbox;
 
 pub use coop::CoopController;
 pub use ego::EgoController;
+pub use envelope::{Envelope, OnboardMap};
 pub use inbox::Inbox;
 
 use shared::fleet::VehicleParams;
@@ -55,6 +57,19 @@ pub fn stop_line_cap(
 ) -> Option<f64> {
     /// Deceleration of the guard's braking curve (m/s^2).
     const GUARD_DECEL_MPS2: f64 = 1.5;
+    stop_line_cap_at(GUARD_DECEL_MPS2, d_m, v_mps, t_to_green_s, late_s, reaction)
+}
+
+/// [`stop_line_cap`] on a braking curve of `decel_mps2` (the safety envelope's is
+/// harder than the controllers' comfortable one, so it binds only where they failed).
+pub fn stop_line_cap_at(
+    decel_mps2: f64,
+    d_m: f64,
+    v_mps: f64,
+    t_to_green_s: f64,
+    late_s: f64,
+    reaction: Reaction,
+) -> Option<f64> {
     const STOP_MARGIN_M: f64 = 1.0;
     /// Pull towards the capped speed (1/s).
     const K_GUARD: f64 = 2.0;
@@ -64,9 +79,9 @@ pub fn stop_line_cap(
     // Braking does not start at once: the actuator delay, then the acceleration falls
     // at the jerk bound from where it is to the guard's deceleration.
     let a_now = reaction.accel_mps2.max(0.0);
-    let t_react = reaction.delay_s + (a_now + GUARD_DECEL_MPS2) / reaction.jerk_mps3;
+    let t_react = reaction.delay_s + (a_now + decel_mps2) / reaction.jerk_mps3;
     let d_eff = d_m - STOP_MARGIN_M - (v_mps + 0.5 * a_now * t_react) * t_react;
-    let can_stop = (2.0 * GUARD_DECEL_MPS2 * d_eff.max(0.0)).sqrt();
+    let can_stop = (2.0 * decel_mps2 * d_eff.max(0.0)).sqrt();
     // Aim a little after the green starts: the actuator follows the cap with a delay.
     let on_time = d_m / (t_to_green_s + late_s);
     let v_cap = can_stop.max(on_time);

@@ -14,7 +14,7 @@ use shared::msg::{
 use shared::policy::Policy;
 use shared::radio::{Heard, RadioReceiver};
 use transport::{Domain, Lockstep, Pub, Role, RunServices, RunSize, Sub, TickWait};
-use vehicle::{CoopController, EgoController, Inbox, bsm_of};
+use vehicle::{CoopController, EgoController, Envelope, Inbox, OnboardMap, bsm_of};
 
 /// Counts heap allocations per thread, to check the lockstep loop allocates nothing
 /// per tick (`transport::alloc_count`).
@@ -133,10 +133,10 @@ struct ByClass<B, S, M, P> {
 /// Messages read from shared memory with their radio header, not yet decided.
 type OnAir = ByClass<(TxMeta, Bsm), (TxMeta, Spat), (TxMeta, Map), (TxMeta, PlanEntry)>;
 
-/// The car's on-board unit: its radio, the inbox of what it heard, its controller and
-/// its BSM. One [`Obu::tick`] is [`read_air`](Obu::read_air),
-/// [`decide`](Obu::decide), [`deliver`](Obu::deliver), the controller's step and
-/// [`send`](Obu::send).
+/// The car's on-board unit: its radio, the inbox of what it heard, its controller, the
+/// safety envelope below it, and its BSM. One [`Obu::tick`] is
+/// [`read_air`](Obu::read_air), [`decide`](Obu::decide), [`deliver`](Obu::deliver),
+/// the controller's step, the envelope and [`send`](Obu::send).
 struct Obu {
     ports: ObuPorts,
     me: u32,
@@ -155,6 +155,8 @@ struct Obu {
     delivered: ByClass<Bsm, Spat, Map, PlanEntry>,
     inbox: Inbox,
     controller: Controller,
+    /// Below the controller, whatever it is: see `vehicle::envelope`.
+    envelope: Envelope,
     msg_cnt: u32,
 }
 
@@ -206,8 +208,9 @@ impl Obu {
                 map: HoldBuffer::with_capacity(held + 8),
                 plan: HoldBuffer::with_capacity(4 * held),
             },
-            inbox: Inbox::with_capacity(n),
+            inbox: Inbox::with_onboard_map(n, fleet.map_message(0, 0)),
             controller,
+            envelope: Envelope::new(OnboardMap::of_fleet(fleet), car.params.clone(), args.step),
             msg_cnt: 0,
         })
     }
@@ -222,7 +225,7 @@ impl Obu {
         self.read_air(k)?;
         self.decide(k, sensed.x_front_m - self.params.antenna_to_front_m)?;
         self.deliver(k);
-        let (cmd, planned_arrival_s) = match &mut self.controller {
+        let (mut cmd, planned_arrival_s) = match &mut self.controller {
             Controller::Ego(c) => {
                 let cmd = c.step(&sensed, &self.inbox);
                 (cmd, c.planned_arrival_s())
@@ -232,6 +235,7 @@ impl Obu {
                 (cmd, c.planned_arrival_s(&self.inbox))
             }
         };
+        self.envelope.apply(&sensed, &self.inbox, &mut cmd);
         self.send(tick, &sensed, cmd, planned_arrival_s)?;
         Ok(sensed.finished == 1)
     }

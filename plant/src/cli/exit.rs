@@ -6,6 +6,7 @@
 //! | 0 | success, or the output pipe was closed early (`plant inspect dump ... \| head`) |
 //! | 2 | the user's input is wrong: a command-line value, a fleet file, a fault plan, a file that is not a recording of ours |
 //! | 1 | anything else: a process of the run died, an I/O failure writing output, a bug |
+//! | 3 | the run reached its time limit with trips unfinished: the scenario cannot finish |
 //! | 128 + N | the run was stopped by signal N |
 //!
 //! It is decided by the error's type (anywhere in its chain of causes), never by its
@@ -60,6 +61,7 @@ impl Verdict {
             Verdict::BadInput => 2,
             Verdict::Stopped(Stopped::Signalled(sig)) => 128u8.saturating_add(sig as u8),
             Verdict::Stopped(Stopped::NodeFailed) | Verdict::Failure => 1,
+            Verdict::Stopped(Stopped::Unfinished(_)) => 3,
         }
     }
 }

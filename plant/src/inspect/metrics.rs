@@ -75,6 +75,8 @@ pub struct Totals {
     pub crossed_in_yellow: u32,
     pub collisions: u32,
     pub red_light_violations: u32,
+    /// Times a car stood or crawled past the stop line for 10 s (blocking it).
+    pub stalled_past_line: u32,
     pub min_gap_m: Option<f64>,
     /// Means per vehicle.
     pub energy_kj: f64,
@@ -201,6 +203,7 @@ struct Pass {
     classes: Vec<EmissionClass>,
     collisions: u32,
     red: u32,
+    stalled: u32,
     radio: RadioTally,
     /// Delivered receptions by latency in plant ticks (latencies are quantised to
     /// the step, so this is exact and its size bounded by the largest latency).
@@ -243,6 +246,7 @@ impl Pass {
             classes,
             collisions: 0,
             red: 0,
+            stalled: 0,
             radio: RadioTally::default(),
             latency_ticks: BTreeMap::new(),
             last_ns: 0,
@@ -341,6 +345,7 @@ impl Pass {
         match (&e.kind, slot) {
             (EventKind::Collision { .. }, _) => self.collisions += 1,
             (EventKind::RedLightViolation { .. }, _) => self.red += 1,
+            (EventKind::StalledPastLine { .. }, _) => self.stalled += 1,
             (EventKind::TripFinished, Some(i)) => self.acc[i].trip_finished = true,
             (
                 EventKind::Crossing {
@@ -368,6 +373,7 @@ impl Pass {
             classes,
             collisions,
             red,
+            stalled,
             radio,
             latency_ticks,
             last_ns,
@@ -402,7 +408,8 @@ impl Pass {
                 plan: a.plan.clone(),
             })
             .collect();
-        let totals = totals_of(&vehicles, collisions, red);
+        let mut totals = totals_of(&vehicles, collisions, red);
+        totals.stalled_past_line = stalled;
         let RadioTally {
             delivered,
             dropped,
@@ -574,6 +581,7 @@ fn totals_of(vehicles: &[VehicleMetrics], collisions: u32, red: u32) -> Totals {
         crossed_in_yellow: vehicles.iter().filter(|v| v.crossed_in_yellow).count() as u32,
         collisions,
         red_light_violations: red,
+        stalled_past_line: 0,
         min_gap_m: vehicles.iter().filter_map(|v| v.min_gap_m).reduce(f64::min),
         energy_kj: mean(|v| v.energy_kj),
         tractive_energy_kj: mean(|v| v.tractive_energy_kj),
@@ -636,6 +644,14 @@ pub fn table(m: &Metrics) -> String {
         t.co2_g,
         t.tractive_energy_kj,
     ));
+    if t.stalled_past_line > 0 || t.finished < m.vehicles.len() as u32 {
+        s.push_str(&format!(
+            "WARNING: {} of {} trips finished; {} standstill(s) past the stop line\n",
+            t.finished,
+            m.vehicles.len(),
+            t.stalled_past_line
+        ));
+    }
     s.push_str(&format!(
         "channel: {} sent, {} of {} receptions delivered ({:.1} %), latency mean {:.1} ms p99 {:.1} ms\n",
         m.channel.sent,

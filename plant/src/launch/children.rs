@@ -101,6 +101,23 @@ impl Children {
         out
     }
 
+    /// The process of `slot` stopped answering (stopped, or stuck): kill it, reap it,
+    /// and report it as a death (None if it had already exited).
+    pub fn kill_hung(&mut self, slot: usize, why: &str) -> Option<Death> {
+        let p = self
+            .procs
+            .get_mut(self.by_slot[slot])
+            .filter(|p| !p.exited)?;
+        let _ = p.child.kill();
+        let _: std::io::Result<ExitStatus> = p.child.wait();
+        p.exited = true;
+        Some(Death {
+            slot,
+            process: p.name.clone(),
+            status: format!("{why}; killed"),
+        })
+    }
+
     /// Whether the process of `slot` was seen exited (and reaped).
     pub fn reaped(&self, slot: usize) -> bool {
         self.procs.get(self.by_slot[slot]).is_some_and(|p| p.exited)
@@ -177,7 +194,35 @@ fn child_command(bin: &Path, a: &ChildArgs<'_>) -> Proc {
     // Own process group: a Ctrl-C in the terminal reaches the plant alone, which then
     // stops its children cleanly.
     std::os::unix::process::CommandExt::process_group(&mut p, 0);
+    die_with_the_plant(&mut p);
     p
+}
+
+/// A child dies with the plant from its first instruction on: the kernel sends it
+/// SIGTERM when the plant goes (`PR_SET_PDEATHSIG`, kept across exec), and a child
+/// whose plant died between fork and that call never starts. (Checking the parent in
+/// the lockstep loop alone left children of a plant killed during start-up running,
+/// blocked in start-up, for good.) What such a child leaves in shared memory the next
+/// run removes (`transport::stale_run_ids`).
+///
+/// The death signal follows the *thread* that forks: children are spawned from the
+/// plant's main thread, which lives as long as the run.
+fn die_with_the_plant(p: &mut Proc) {
+    let plant = std::process::id();
+    // SAFETY: the closure runs in the forked child before exec, where only
+    // async-signal-safe calls are allowed: prctl and getppid are system calls, and
+    // the error is built from errno without allocating (`from_raw_os_error`).
+    unsafe {
+        std::os::unix::process::CommandExt::pre_exec(p, move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            if libc::getppid() as u32 != plant {
+                return Err(std::io::Error::from_raw_os_error(libc::ESRCH));
+            }
+            Ok(())
+        });
+    }
 }
 
 /// Both child binaries are where the plant expects them (before anything is started).

@@ -22,7 +22,7 @@ use shared::msg::{
 };
 use transport::{Pub, RunServices, Sub, Wake, WakeListener};
 
-use super::children::Children;
+use super::children::{Children, Death};
 use super::{HALT_DECEL_MPS2, NodeFailure};
 use crate::recording::writer::{Record, Recorder};
 use crate::world::{EventKind, PlantEvent, World};
@@ -368,22 +368,34 @@ impl Lockstep {
             // wait4 per child, far dearer than a wake-up, and a dead child is found
             // within one poll period all the same.
             if remaining > 0 && fired == 0 {
-                if self.reap_the_dead(k, &mut remaining) {
+                let deaths = self.children.newly_dead();
+                if self.node_failures(k, deaths, &mut remaining) {
                     return Ok(Barrier::Aborted);
                 }
-                if waited.elapsed() > DONE_TIMEOUT {
-                    bail!("tick {k}: no answer from {remaining} process(es) for {DONE_TIMEOUT:?}");
+                if remaining > 0 && waited.elapsed() > DONE_TIMEOUT {
+                    // A child alive but silent (stopped, stuck) fails as a dead one
+                    // does: named, recorded, and the run ends (or goes on) by the
+                    // same rule, with its manifest.
+                    let why = format!("no answer to tick {k} for {DONE_TIMEOUT:?}");
+                    let hung: Vec<Death> = (0..slots)
+                        .filter(|&slot| !self.answered[slot])
+                        .filter_map(|slot| self.children.kill_hung(slot, &why))
+                        .collect();
+                    if self.node_failures(k, hung, &mut remaining) {
+                        return Ok(Barrier::Aborted);
+                    }
                 }
             }
         }
         Ok(Barrier::Answered)
     }
 
-    /// Children that died while awaited: a car whose trip ended exits by design; any
-    /// other death is a `node_failed` event. True when the run is to stop.
-    fn reap_the_dead(&mut self, k: u64, remaining: &mut usize) -> bool {
+    /// Children that died (or hung, and were killed) while awaited: a car whose trip
+    /// ended exits by design; any other death is a `node_failed` event. True when the
+    /// run is to stop.
+    fn node_failures(&mut self, k: u64, deaths: Vec<Death>, remaining: &mut usize) -> bool {
         let mut abort = false;
-        for death in self.children.newly_dead() {
+        for death in deaths {
             let slot = death.slot;
             let excuse = |answered: &mut [bool], remaining: &mut usize| {
                 if !answered[slot] {

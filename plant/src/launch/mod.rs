@@ -26,7 +26,7 @@ pub use lockstep::{Answerer, SlotState, Trip};
 pub use manifest::peak_rss_kb;
 pub use options::{HALT_DECEL_MPS2, NodeFailure, RunOptions, Scenario, check_duration, check_step};
 
-use crate::recording::writer::{Recorder, RecorderLag, RunInfo};
+use crate::recording::writer::{Record, Recorder, RecorderLag, RunInfo};
 use crate::world::World;
 use children::{ChildArgs, Children};
 use lockstep::{Flow, Lockstep, LockstepParts, PlantPorts};
@@ -35,8 +35,11 @@ use manifest::{LoopSpeed, progress_bar, write_manifest};
 /// How a run ended, for the exit code.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Ending {
-    /// Every car finished its trip, or the duration was reached.
+    /// Every car finished its trip, or the `--duration` asked for was reached.
     Complete,
+    /// The time limit of a run without `--duration` (`MAX_SIM_S`) came with this many
+    /// trips unfinished: the scenario cannot finish (a `trip_unfinished` event each).
+    Unfinished(u32),
     /// SIGINT or SIGTERM: the number of the signal.
     Signalled(i32),
     /// A child process died and the run was stopped (`NodeFailure::Abort`).
@@ -48,6 +51,7 @@ impl Ending {
     pub fn stopped(self) -> Option<Stopped> {
         match self {
             Ending::Complete => None,
+            Ending::Unfinished(cars) => Some(Stopped::Unfinished(cars)),
             Ending::Signalled(sig) => Some(Stopped::Signalled(sig)),
             Ending::NodeFailed => Some(Stopped::NodeFailed),
         }
@@ -65,6 +69,11 @@ pub enum Stopped {
          is complete up to there"
     )]
     NodeFailed,
+    #[error(
+        "{0} trip(s) unfinished at the {MAX_SIM_S} s limit: the scenario cannot finish \
+         (see the trip_unfinished and stalled_past_line events)"
+    )]
+    Unfinished(u32),
 }
 
 pub struct RunResult {
@@ -272,6 +281,15 @@ fn run_loop(opts: &RunOptions, run_id: &str, mut ls: Lockstep) -> Result<RunResu
         }
     }
     let loop_wall_s = loop_started.elapsed().as_secs_f64();
+    if ending == Ending::Complete && !opts.bare && opts.duration_s.is_none() {
+        let unfinished = ls.world.unfinished_trips(k);
+        if !unfinished.is_empty() {
+            ending = Ending::Unfinished(unfinished.len() as u32);
+        }
+        for e in unfinished {
+            ls.recorder.record(k, Record::Event(e));
+        }
+    }
     if let Some(pb) = progress {
         pb.finish_and_clear();
     }

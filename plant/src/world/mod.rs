@@ -32,6 +32,8 @@ pub struct CarTruth {
     delay_head: usize,
     pub crossed: bool,
     pub finished: bool,
+    /// Ticks in a row the car has been past the line below `STALL_SPEED_MPS`.
+    slow_past_line_ticks: u64,
 }
 
 impl CarTruth {
@@ -79,6 +81,18 @@ pub enum EventKind {
     },
     /// The car drove `exit_distance_m` past the stop line.
     TripFinished,
+    // The car has stood or crawled (below `STALL_SPEED_MPS`) past the stop line for
+    // `STALL_S`: it blocks the intersection. Once per such standstill.
+    StalledPastLine {
+        past_line_m: f64,
+        speed_mps: f64,
+    },
+    // The run reached its time limit (no `--duration` given) with the car's trip
+    // unfinished: where it was, and how fast.
+    TripUnfinished {
+        to_stop_line_m: f64,
+        speed_mps: f64,
+    },
     /// The car's controller changed mode or the reason for it (from its command);
     /// `from` is null for the first command.
     /// A child process (`vehicle <id>` or `rsu`) died during the run; `car` is its
@@ -107,6 +121,8 @@ impl EventKind {
             EventKind::LaneChangeStarted { .. } => "lane_change_started",
             EventKind::LaneChangeDone { .. } => "lane_change_done",
             EventKind::TripFinished => "trip_finished",
+            EventKind::StalledPastLine { .. } => "stalled_past_line",
+            EventKind::TripUnfinished { .. } => "trip_unfinished",
             EventKind::ModeChange { .. } => "mode_change",
             EventKind::NodeFailed { .. } => "node_failed",
         }
@@ -155,6 +171,7 @@ impl World {
                     delay_line: vec![0.0; delay_ticks.max(1)],
                     delay_head: 0,
                     crossed: false,
+                    slow_past_line_ticks: 0,
                     finished: false,
                 }
             })
@@ -177,6 +194,22 @@ impl World {
 
     pub fn all_finished(&self) -> bool {
         self.cars.iter().all(|c| c.finished)
+    }
+
+    /// A `trip_unfinished` event for every car still on its trip at tick `k`.
+    pub fn unfinished_trips(&self, k: u64) -> Vec<PlantEvent> {
+        self.cars
+            .iter()
+            .filter(|c| !c.finished)
+            .map(|c| PlantEvent {
+                k,
+                car: c.id,
+                kind: EventKind::TripUnfinished {
+                    to_stop_line_m: self.stop_line_m - c.x_front_m,
+                    speed_mps: c.speed_mps,
+                },
+            })
+            .collect()
     }
 
     fn sort_lanes(&mut self) {
@@ -240,7 +273,8 @@ impl World {
             finished: c.finished as u8,
             has_lead: lead.is_some() as u8,
             blind_spot,
-            _pad: [0; 7],
+            signal_seen: self.signal_seen(c, k),
+            _pad: [0; 6],
             x_front_m: c.x_front_m,
             speed_mps: c.speed_mps,
             accel_mps2: c.accel_mps2,
@@ -248,6 +282,16 @@ impl World {
             rel_speed_mps: lead.map_or(f64::NAN, |l| l.1),
             lead_accel_mps2: lead.map_or(f64::NAN, |l| l.2),
         }
+    }
+
+    /// What car `c`'s camera reads off the signal head at tick `k`: its state while the
+    /// stop line is ahead within `SIGNAL_CAMERA_RANGE_M`, else 0.
+    fn signal_seen(&self, c: &CarTruth, k: u64) -> u8 {
+        let d_m = self.stop_line_m - c.x_front_m;
+        if c.finished || d_m <= 0.0 || d_m > shared::msg::SIGNAL_CAMERA_RANGE_M {
+            return 0;
+        }
+        self.signal.state_at(k as f64 * self.step_s).code()
     }
 
     /// Advance from tick `k` to `k + 1` under `cmds` (indexed like `cars`), appending
@@ -353,14 +397,7 @@ impl World {
                     });
                 }
             }
-            if c.x_front_m >= self.stop_line_m + self.exit_m {
-                c.finished = true;
-                events.push(PlantEvent {
-                    k,
-                    car: c.id,
-                    kind: EventKind::TripFinished,
-                });
-            }
+            judge_past_line(c, self.stop_line_m, self.exit_m, dt, k, events);
         }
         self.check_collisions(k, events);
     }
@@ -396,6 +433,45 @@ impl World {
 /// Time resolution of the referee at a phase change: 1 ms, a tenth of the default
 /// plant step (a car at the speed limit covers 18 mm in it).
 pub const CROSSING_RESOLUTION_S: f64 = 1e-3;
+
+/// The referee past the line: a car standing or crawling there for `STALL_S` (once
+/// per standstill), and the end of its trip `exit_m` past it.
+fn judge_past_line(
+    c: &mut CarTruth,
+    stop_line_m: f64,
+    exit_m: f64,
+    dt: f64,
+    k: u64,
+    events: &mut Vec<PlantEvent>,
+) {
+    if c.crossed && c.speed_mps < STALL_SPEED_MPS {
+        c.slow_past_line_ticks += 1;
+        if c.slow_past_line_ticks == (STALL_S / dt).round() as u64 {
+            events.push(PlantEvent {
+                k,
+                car: c.id,
+                kind: EventKind::StalledPastLine {
+                    past_line_m: c.x_front_m - stop_line_m,
+                    speed_mps: c.speed_mps,
+                },
+            });
+        }
+    } else {
+        c.slow_past_line_ticks = 0;
+    }
+    if c.x_front_m >= stop_line_m + exit_m {
+        c.finished = true;
+        events.push(PlantEvent {
+            k,
+            car: c.id,
+            kind: EventKind::TripFinished,
+        });
+    }
+}
+
+/// A car past the line slower than this (m/s) for `STALL_S` (s) stalls there.
+pub const STALL_SPEED_MPS: f64 = 0.5;
+pub const STALL_S: f64 = 10.0;
 
 /// Time after the start of a step at which a car `dist_m` short of the line, at speed
 /// `v`, with constant acceleration `a`, reaches it.

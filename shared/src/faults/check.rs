@@ -149,16 +149,12 @@ impl Checker<'_> {
 
     fn latency(&mut self, prefix: &str, l: &RawLatency) -> LatencyOverride {
         LatencyOverride {
-            fixed_ms: self.opt_number(
-                &format!("{prefix}.fixed_ms"),
-                &l.fixed_ms,
-                Bound::NonNegative,
-            ),
+            fixed_ms: self.opt_number(&format!("{prefix}.fixed_ms"), &l.fixed_ms, Bound::Latency),
             jitter: l.jitter.as_ref().map(|j| *j.get_ref()),
             jitter_ms: self.opt_number(
                 &format!("{prefix}.jitter_ms"),
                 &l.jitter_ms,
-                Bound::NonNegative,
+                Bound::Latency,
             ),
         }
     }

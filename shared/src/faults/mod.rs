@@ -560,7 +560,7 @@ impl FaultPlan {
         }
         let bound = match parts.last().copied() {
             Some("p" | "r" | "bad_loss" | "good_loss") => Bound::Probability,
-            Some("fixed_ms" | "jitter_ms") => Bound::NonNegative,
+            Some("fixed_ms" | "jitter_ms") => Bound::Latency,
             Some("nakagami_m") => Bound::NakagamiM,
             _ => Bound::Positive,
         };

@@ -698,3 +698,30 @@ fn units_come_from_key_suffixes() {
     assert_eq!(unit_of("scheduled[0].to_s"), " s");
     assert_eq!(unit_of("loss.p"), "");
 }
+
+/// A latency whose hold buffers no machine has is bad input, not a crash of every
+/// child allocating 604 GB (issue 14).
+#[test]
+fn a_latency_beyond_ten_seconds_is_refused() {
+    assert_error(
+        "fixed_ms = 20.0",
+        "fixed_ms = 1e12",
+        "",
+        "latency.fixed_ms",
+        "must be between 0 and 10000 ms",
+    );
+    assert_error(
+        "jitter_ms = 10.0",
+        "jitter_ms = 10001.0",
+        "",
+        "latency.jitter_ms",
+        "got 10001 ms",
+    );
+    assert_error(
+        "[class.spat.latency]\nfixed_ms = 15.0",
+        "[class.spat.latency]\nfixed_ms = 2e4",
+        "",
+        "class.spat.latency.fixed_ms",
+        "lost, not late",
+    );
+}

@@ -132,6 +132,21 @@ fn reference_bsm(sent_k: u64, x_m: f64) -> Bsm {
     }
 }
 
+/// A fresh BSM from a car far ahead in our own lane: the radio is hearing the road
+/// (a lane change needs that; see `a_deaf_radio_changes_no_lane`).
+fn hear_the_road(inbox: &mut Inbox, k: u64) {
+    inbox.put_bsm(Bsm {
+        k: k.saturating_sub(1),
+        id: 9,
+        msg_cnt: 1,
+        lane: 0,
+        x_m: 2_000.0,
+        speed_mps: 12.0,
+        length_m: 5.0,
+        ..Bsm::default()
+    });
+}
+
 fn mode_of(c: &Command) -> (Mode, ModeReason) {
     (
         Mode::from_u8(c.mode).unwrap(),
@@ -159,6 +174,8 @@ fn a_stale_bsm_bars_a_lane_change_only_where_its_car_could_be() {
         length_m: 5.0,
         ..Bsm::default()
     };
+    assert!(!c.lane_change_is_safe(&s, 1, &inbox), "a deaf radio");
+    hear_the_road(&mut inbox, k);
     assert!(c.lane_change_is_safe(&s, 1, &inbox), "an empty lane");
     // Last heard 150 s ago, 400 m ahead (past the line, its trip over).
     inbox.put_bsm(heard(7, me_x + 400.0, k - 15_000));
@@ -179,6 +196,7 @@ fn a_lane_change_waits_for_a_safe_gap() {
         plan.lane = 1;
         inbox.put_plan(2, plan);
         s.blind_spot = blind_spot;
+        hear_the_road(&mut inbox, k);
         if let Some(dx) = beside_m {
             inbox.put_bsm(Bsm {
                 k: k - 1,
@@ -202,6 +220,27 @@ fn a_lane_change_waits_for_a_safe_gap() {
     assert_eq!(target_lane(None, 2), 0, "the blind-spot sensor");
 }
 
+/// Hearing no car at all lately is a deaf radio (V2V down, a burst), not an empty
+/// lane: no lane change on it, even with the blind spot clear; the car drives on in
+/// its own lane as Ego-EAD. (Under V2V down a car once changed in front of one
+/// closing at 7.7 m/s from beyond the blind-spot sensor's reach, which came to
+/// 0.58 m; and cars waiting for a gap they could not judge stood at the line.)
+#[test]
+fn a_deaf_radio_changes_no_lane() {
+    let k = 1000;
+    let (mut c, s, mut inbox) = scene(k, Role::Follower);
+    let mut plan = inbox.plan.unwrap();
+    plan.lane = 1;
+    inbox.put_plan(2, plan);
+    let cmd = c.step(&s, &inbox);
+    assert_eq!(cmd.reason, ModeReason::V2vSilent as u8, "{cmd:?}");
+    assert_eq!(cmd.target_lane, 0, "{cmd:?}");
+    hear_the_road(&mut inbox, k);
+    let cmd = c.step(&s, &inbox);
+    assert_eq!(Mode::from_u8(cmd.mode), Some(Mode::LaneChange), "{cmd:?}");
+    assert_eq!(cmd.target_lane, 1);
+}
+
 /// A planned lane change starts only where the car could still stop before the
 /// line once it ends (it runs at constant speed), or where the car stands.
 #[test]
@@ -214,6 +253,7 @@ fn no_lane_change_runs_into_the_line() {
         inbox.put_plan(2, plan);
         s.x_front_m = 300.0 - d_m;
         s.speed_mps = v_mps;
+        hear_the_road(&mut inbox, k);
         let cmd = c.step(&s, &inbox);
         assert_eq!(Mode::from_u8(cmd.mode), Some(Mode::LaneChange), "{cmd:?}");
         cmd.target_lane == 1

@@ -194,8 +194,11 @@ fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
     run.step_s = opts.step_s;
     let r = crate::launch::run(run)
         .with_context(|| format!("run {} ({})", job.index, settings.join(" ")))?;
-    if let Some(stopped) = r.ending.stopped() {
-        return Err(stopped.into());
+    // A run that could not finish is a result of the grid (its metrics say how many
+    // trips ended); one stopped from outside or by a dead process ends the sweep.
+    match r.ending.stopped() {
+        None | Some(Stopped::Unfinished(_)) => {}
+        Some(stopped) => return Err(stopped.into()),
     }
     let metrics = metrics::from_file(&r.recording)?;
     Ok(Outcome {
