@@ -227,7 +227,16 @@ impl Envelope {
             if v <= 0.0 && a <= 0.0 {
                 return true;
             }
-            let wanted = queued.next().unwrap_or(-p.d_max_mps2);
+            let wanted = queued.next();
+            if wanted.is_none() && a <= -p.d_max_mps2 && a_lead <= -p.d_max_mps2 {
+                // Both brake at d_max from here on: the rest in closed form (exact,
+                // and most of the ticks). Faster than the car ahead, the gap shrinks
+                // to its end, both stopped; slower, we stop first and it only grows.
+                let d = p.d_max_mps2;
+                let end = gap + (v_lead * v_lead - v * v) / (2.0 * d);
+                return v < v_lead || end >= need;
+            }
+            let wanted = wanted.unwrap_or(-p.d_max_mps2);
             a = wanted
                 .clamp(a - step_da, a + step_da)
                 .clamp(-p.d_max_mps2, p.a_max_mps2);
