@@ -251,3 +251,40 @@ pub fn decisions_of(batch: &serde_json::Value) -> Vec<serde_json::Value> {
         })
         .collect()
 }
+
+/// `plant fleet gen ARGS --out DIR/NAME`: the fleet file written (panics if the
+/// generator fails).
+pub fn generated_fleet(dir: &Path, name: &str, args: &[&str]) -> PathBuf {
+    let out = dir.join(name);
+    let mut c = plant();
+    c.args(["fleet", "gen"]).args(args).arg("--out").arg(&out);
+    let o = run_with_timeout(c, Duration::from_secs(60));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out
+}
+
+/// `plant run FLEET --faults FAULTS --policy POLICY --seed SEED --quiet --out OUT`.
+pub fn run_under_faults(
+    fleet: &Path,
+    faults: &Path,
+    policy: &str,
+    seed: u64,
+    out: &Path,
+    limit: Duration,
+) -> Output {
+    let mut c = plant();
+    c.arg("run")
+        .arg(fleet)
+        .arg("--faults")
+        .arg(faults)
+        .args([
+            "--policy",
+            policy,
+            "--seed",
+            &seed.to_string(),
+            "--quiet",
+            "--out",
+        ])
+        .arg(out);
+    run_with_timeout(c, limit)
+}

@@ -111,21 +111,7 @@ struct Cell {
 /// One run, held to the bar.
 fn run_cell(fleet_path: &Path, plan: &Path, policy: &str, seed: u64, out: &Path) -> Cell {
     let fleet = Fleet::from_file(fleet_path).unwrap_or_else(|e| panic!("{e}"));
-    let mut c = plant();
-    c.arg("run")
-        .arg(fleet_path)
-        .arg("--faults")
-        .arg(plan)
-        .args([
-            "--policy",
-            policy,
-            "--seed",
-            &seed.to_string(),
-            "--quiet",
-            "--out",
-        ])
-        .arg(out);
-    let o = run_with_timeout(c, LIMIT);
+    let o = run_under_faults(fleet_path, plan, policy, seed, out, LIMIT);
     if !o.status.success() {
         return Cell {
             bad: vec![format!(
@@ -225,17 +211,8 @@ fn the_paper_fleet_is_safe_under_every_fault_kind() {
 #[test]
 fn a_generated_three_lane_fleet_is_safe_under_the_hard_faults() {
     let dir = tempfile::tempdir().unwrap();
-    let fleet = dir.path().join("gen40.toml");
-    let mut c = plant();
-    c.args([
-        "fleet", "gen", "--cars", "40", "--lanes", "3", "--seed", "1", "--out",
-    ])
-    .arg(&fleet);
-    assert!(
-        run_with_timeout(c, Duration::from_secs(60))
-            .status
-            .success()
-    );
+    let args = ["--cars", "40", "--lanes", "3", "--seed", "1"];
+    let fleet = generated_fleet(dir.path(), "gen40.toml", &args);
     grid(&fleet, &HARD, &["ego", "coop"]);
 }
 

@@ -108,18 +108,7 @@ fn no_run_leaves_files_behind_and_a_killed_plant_is_cleaned_up_by_the_next_run()
     let pid = child.id();
     wait_for_recording(&killed_out, 100_000);
     assert_eq!(children_of_run(pid).len(), 17, "the whole fleet runs");
-    // SAFETY: kill(2) takes plain integers and touches no memory of ours.
-    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
-    child.wait().unwrap();
-    let killed = Instant::now();
-    while !children_of_run(pid).is_empty() {
-        assert!(
-            killed.elapsed() < Duration::from_secs(2),
-            "children of a killed plant still alive after 2 s: {:?}",
-            children_of_run(pid)
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    kill_plant_and_see_its_children_follow(&mut child, "killed");
     let left = files_of_dead_runs();
     assert!(!left.is_empty(), "a SIGKILLed run leaves its files");
     assert!(
@@ -165,18 +154,7 @@ fn killed_in_start_up(dir: &std::path::Path) {
         );
         std::thread::sleep(Duration::from_millis(1));
     }
-    // SAFETY: kill(2) takes plain integers and touches no memory of ours.
-    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
-    child.wait().unwrap();
-    let killed = Instant::now();
-    while !children_of_run(pid).is_empty() {
-        assert!(
-            killed.elapsed() < Duration::from_secs(2),
-            "children of a plant killed in start-up still alive after 2 s: {:?}",
-            children_of_run(pid)
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    kill_plant_and_see_its_children_follow(&mut child, "killed in start-up");
     let o = run_ok(&["run", "--duration", "1"], &dir.join("after.mcap"));
     assert!(o.status.success());
     assert_eq!(
@@ -184,4 +162,21 @@ fn killed_in_start_up(dir: &std::path::Path) {
         Vec::<String>::new(),
         "after the run after a start-up kill"
     );
+}
+
+/// SIGKILL the plant `child`; its children must be gone within 2 s.
+fn kill_plant_and_see_its_children_follow(child: &mut std::process::Child, how: &str) {
+    let pid = child.id();
+    // SAFETY: kill(2) takes plain integers and touches no memory of ours.
+    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+    child.wait().unwrap();
+    let killed = Instant::now();
+    while !children_of_run(pid).is_empty() {
+        assert!(
+            killed.elapsed() < Duration::from_secs(2),
+            "children of a plant {how} still alive after 2 s: {:?}",
+            children_of_run(pid)
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }

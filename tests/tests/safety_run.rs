@@ -27,36 +27,15 @@ fn paper() -> PathBuf {
 
 /// A generated 40-car, 3-lane fleet (`plant fleet gen --cars 40 --lanes 3 --seed 1`).
 fn gen40(dir: &Path) -> PathBuf {
-    let out = dir.join("gen40.toml");
-    let mut c = plant();
-    c.args([
-        "fleet", "gen", "--cars", "40", "--lanes", "3", "--seed", "1", "--out",
-    ])
-    .arg(&out);
-    let o = run_with_timeout(c, Duration::from_secs(60));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    out
+    let args = ["--cars", "40", "--lanes", "3", "--seed", "1"];
+    generated_fleet(dir, "gen40.toml", &args)
 }
 
 /// Run `fleet` under `faults` and hold the run to the safety bar.
 fn assert_safe(fleet: &Path, faults: &Path, policy: &str, seed: u64) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run.mcap");
-    let mut c = plant();
-    c.arg("run")
-        .arg(fleet)
-        .arg("--faults")
-        .arg(faults)
-        .args([
-            "--policy",
-            policy,
-            "--seed",
-            &seed.to_string(),
-            "--quiet",
-            "--out",
-        ])
-        .arg(&out);
-    let o = run_with_timeout(c, LIMIT);
+    let o = run_under_faults(fleet, faults, policy, seed, &out, LIMIT);
     let case = format!(
         "{} under {}, {policy}, seed {seed}",
         fleet.display(),
@@ -149,16 +128,17 @@ fn a_run_that_cannot_finish_exits_3_and_names_the_cars() {
     let dir = tempfile::tempdir().unwrap();
     // Three cars 6-7 km apart in one lane: the last is 13 km out, more than 600 s
     // at the speed limit.
-    let fleet = dir.path().join("far.toml");
-    let mut c = plant();
-    c.args(["fleet", "gen", "--cars", "3", "--lanes", "1", "--seed", "1"])
-        .args(["--gap-m", "6000,7000", "--out"])
-        .arg(&fleet);
-    assert!(
-        run_with_timeout(c, Duration::from_secs(60))
-            .status
-            .success()
-    );
+    let args = [
+        "--cars",
+        "3",
+        "--lanes",
+        "1",
+        "--seed",
+        "1",
+        "--gap-m",
+        "6000,7000",
+    ];
+    let fleet = generated_fleet(dir.path(), "far.toml", &args);
     let out = dir.path().join("far.mcap");
     let mut c = plant();
     c.arg("run")

@@ -321,7 +321,7 @@ impl Envelope {
                 .find(|w| now + earliest_s <= w.end_s + w.yellow_s - YELLOW_MARGIN_S)
             {
                 let t_to_green_s = (w.start_s - now).max(0.0);
-                if t_to_green_s <= 0.0 || can_stop_before(d_m, s, p) {
+                if t_to_green_s <= 0.0 || can_stop_before(d_m, s.speed_mps, s.accel_mps2, p) {
                     return SignalProof::Spat { t_to_green_s };
                 }
             }
@@ -329,7 +329,7 @@ impl Envelope {
         if seen == Some(PhaseState::Green) && self.safe_on_yellow(d_m, s) {
             return SignalProof::Camera;
         }
-        if can_stop_before(d_m, s, p) {
+        if can_stop_before(d_m, s.speed_mps, s.accel_mps2, p) {
             SignalProof::Unproven
         } else {
             SignalProof::Committed
@@ -362,12 +362,7 @@ impl Envelope {
     fn stoppable_or(&self, d_m: f64, s: &Sensed, in_time: impl Fn(f64, f64) -> bool) -> bool {
         let p = &self.params;
         let safe = |after_s: f64, d: f64, v: f64, a: f64| {
-            let then = Sensed {
-                speed_mps: v,
-                accel_mps2: a,
-                ..*s
-            };
-            d <= 0.0 || can_stop_before(d, &then, p) || in_time(time_to_cover_s(d, v, a), after_s)
+            d <= 0.0 || can_stop_before(d, v, a, p) || in_time(time_to_cover_s(d, v, a), after_s)
         };
         let (v, a) = (s.speed_mps, s.accel_mps2);
         let t = LOOKAHEAD_S;
@@ -411,8 +406,8 @@ pub fn contradicts(spat: &Spat, seen: Option<PhaseState>, now_s: f64, step_s: f6
 
 /// Whether braking at d_max, after the actuator delay and a ramp at the jerk bound
 /// from the acceleration now, stops the car's front before the line `d_m` ahead.
-pub fn can_stop_before(d_m: f64, s: &Sensed, p: &VehicleParams) -> bool {
-    stopping_distance_m(s.speed_mps, s.accel_mps2, p) < d_m
+pub fn can_stop_before(d_m: f64, v_mps: f64, a_mps2: f64, p: &VehicleParams) -> bool {
+    stopping_distance_m(v_mps, a_mps2, p) < d_m
 }
 
 /// Distance to a standstill: `actuator_delay_s` at the acceleration now, then the

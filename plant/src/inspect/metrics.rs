@@ -408,8 +408,7 @@ impl Pass {
                 plan: a.plan.clone(),
             })
             .collect();
-        let mut totals = totals_of(&vehicles, collisions, red);
-        totals.stalled_past_line = stalled;
+        let totals = totals_of(&vehicles, collisions, red, stalled);
         let RadioTally {
             delivered,
             dropped,
@@ -572,7 +571,7 @@ fn percentile_ticks(hist: &BTreeMap<u64, u64>, q: f64) -> u64 {
 }
 
 /// The fleet's totals: cars through the first green, safety figures, means per car.
-fn totals_of(vehicles: &[VehicleMetrics], collisions: u32, red: u32) -> Totals {
+fn totals_of(vehicles: &[VehicleMetrics], collisions: u32, red: u32, stalled: u32) -> Totals {
     let n = vehicles.len().max(1) as f64;
     let fold_max = |g: fn(&VehicleMetrics) -> f64| vehicles.iter().map(g).fold(0.0, f64::max);
     let mean = |g: fn(&VehicleMetrics) -> f64| vehicles.iter().map(g).sum::<f64>() / n;
@@ -581,7 +580,7 @@ fn totals_of(vehicles: &[VehicleMetrics], collisions: u32, red: u32) -> Totals {
         crossed_in_yellow: vehicles.iter().filter(|v| v.crossed_in_yellow).count() as u32,
         collisions,
         red_light_violations: red,
-        stalled_past_line: 0,
+        stalled_past_line: stalled,
         min_gap_m: vehicles.iter().filter_map(|v| v.min_gap_m).reduce(f64::min),
         energy_kj: mean(|v| v.energy_kj),
         tractive_energy_kj: mean(|v| v.tractive_energy_kj),

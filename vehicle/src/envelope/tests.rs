@@ -73,6 +73,36 @@ fn wanting(a: f64) -> Command {
     }
 }
 
+/// An actuator as the plant's: the command acts `actuator_delay_s` later, and the
+/// acceleration moves towards it at the jerk bound, within its bounds.
+struct Actuator {
+    queue: std::collections::VecDeque<f64>,
+    a: f64,
+    step_da: f64,
+    bounds: (f64, f64),
+}
+
+impl Actuator {
+    fn new(p: &VehicleParams, dt: f64) -> Self {
+        let delay_ticks = ((p.actuator_delay_s / dt).round() as usize).max(1);
+        Self {
+            queue: vec![0.0; delay_ticks].into(),
+            a: 0.0,
+            step_da: p.jerk_max_mps3 * dt,
+            bounds: (-p.d_max_mps2, p.a_max_mps2),
+        }
+    }
+
+    /// Send `cmd`; the acceleration of this step.
+    fn apply(&mut self, cmd: f64) -> f64 {
+        self.queue.push_back(cmd);
+        let wanted = self.queue.pop_front().unwrap_or(0.0);
+        let da = (wanted - self.a).clamp(-self.step_da, self.step_da);
+        self.a = (self.a + da).clamp(self.bounds.0, self.bounds.1);
+        self.a
+    }
+}
+
 #[test]
 fn stopping_distance_agrees_with_a_fine_simulation() {
     let p = params();
@@ -183,11 +213,10 @@ fn the_camera_proves_a_green_only_outside_the_dilemma_zone() {
 fn drive(d0: f64, v0: f64, camera: impl Fn(f64) -> PhaseState) -> (Vec<f64>, Option<f64>) {
     let p = params();
     let dt = 0.01;
-    let delay_ticks = (p.actuator_delay_s / dt).round() as usize;
     let mut e = envelope();
     let inbox = inbox_with(None);
     let (mut x, mut v, mut a) = (-d0, v0, 0.0);
-    let mut queue = vec![0.0; delay_ticks.max(1)];
+    let mut act = Actuator::new(&p, dt);
     let mut red_crossings = Vec::new();
     for k in 0..12_000u64 {
         let t = k as f64 * dt;
@@ -197,10 +226,7 @@ fn drive(d0: f64, v0: f64, camera: impl Fn(f64) -> PhaseState) -> (Vec<f64>, Opt
         // An eager controller: back to the speed limit at full acceleration.
         let mut cmd = wanting((2.0 * (17.88 - v)).min(p.a_max_mps2));
         e.apply(&s, &inbox, &mut cmd);
-        queue.push(cmd.accel_mps2);
-        let wanted = queue.remove(0);
-        let step = p.jerk_max_mps3 * dt;
-        a = (a + (wanted - a).clamp(-step, step)).clamp(-p.d_max_mps2, p.a_max_mps2);
+        a = act.apply(cmd.accel_mps2);
         v = (v + a * dt).max(0.0);
         let before = x;
         x += v * dt;
@@ -229,7 +255,7 @@ fn paper_signal(t: f64) -> PhaseState {
 fn by_the_camera_alone_a_car_crosses_on_green_and_never_on_red() {
     for v0 in [0.0, 6.0, 13.4, 17.88] {
         for d0 in [1.5, 40.0, 150.0, 400.0] {
-            if !can_stop_before(d0, &car(0, d0, v0, None), &params()) {
+            if !can_stop_before(d0, v0, 0.0, &params()) {
                 continue;
             }
             let (red, crossed) = drive(d0, v0, paper_signal);
@@ -248,15 +274,14 @@ fn by_the_camera_alone_a_car_crosses_on_green_and_never_on_red() {
 fn no_controller_crosses_an_unproven_line_through_the_envelope() {
     let p = params();
     let dt = 0.01;
-    let delay_ticks = (p.actuator_delay_s / dt).round() as usize;
     for v0 in [3.0, 8.0, 12.0, 17.88] {
         for d0 in [15.0, 30.0, 60.0, 120.0, 250.0] {
             let mut e = envelope();
             let inbox = inbox_with(None);
             let (mut x, mut v, mut a) = (-d0, v0, 0.0);
-            let mut queue = vec![0.0; delay_ticks.max(1)];
+            let mut act = Actuator::new(&p, dt);
             let start = car(0, d0, v0, Some(PhaseState::Red));
-            let committed = !can_stop_before(d0, &start, &p);
+            let committed = !can_stop_before(d0, start.speed_mps, start.accel_mps2, &p);
             let mut crossed = false;
             for k in 0..6000u64 {
                 let mut s = car(k, -x, v, Some(PhaseState::Red));
@@ -264,10 +289,7 @@ fn no_controller_crosses_an_unproven_line_through_the_envelope() {
                 // An eager controller: back to the speed limit at full acceleration.
                 let mut cmd = wanting((2.0 * (17.88 - v)).min(p.a_max_mps2));
                 e.apply(&s, &inbox, &mut cmd);
-                queue.push(cmd.accel_mps2);
-                let wanted = queue.remove(0);
-                let step = p.jerk_max_mps3 * dt;
-                a = (a + (wanted - a).clamp(-step, step)).clamp(-p.d_max_mps2, p.a_max_mps2);
+                a = act.apply(cmd.accel_mps2);
                 v = (v + a * dt).max(0.0);
                 x += v * dt;
                 crossed |= x > 0.0;
@@ -283,13 +305,12 @@ fn no_controller_crosses_an_unproven_line_through_the_envelope() {
 fn no_controller_closes_below_d_safe_on_a_standing_car() {
     let p = params();
     let dt = 0.01;
-    let delay_ticks = (p.actuator_delay_s / dt).round() as usize;
     for v0 in [0.5, 3.0, 8.0, 13.4] {
         for gap0 in [6.0, 15.0, 40.0, 80.0] {
             let mut e = envelope();
             let inbox = inbox_with(None);
             let (mut gap, mut v, mut a) = (gap0, v0, 0.0);
-            let mut queue = vec![0.0; delay_ticks.max(1)];
+            let mut act = Actuator::new(&p, dt);
             let mut min_gap = gap;
             for k in 0..4000u64 {
                 let mut s = car(k, 500.0, v, None);
@@ -300,10 +321,7 @@ fn no_controller_closes_below_d_safe_on_a_standing_car() {
                 s.lead_accel_mps2 = 0.0;
                 let mut cmd = wanting(p.a_max_mps2);
                 e.apply(&s, &inbox, &mut cmd);
-                queue.push(cmd.accel_mps2);
-                let wanted = queue.remove(0);
-                let step = p.jerk_max_mps3 * dt;
-                a = (a + (wanted - a).clamp(-step, step)).clamp(-p.d_max_mps2, p.a_max_mps2);
+                a = act.apply(cmd.accel_mps2);
                 let v_next = (v + a * dt).max(0.0);
                 gap -= 0.5 * (v + v_next) * dt;
                 v = v_next;
@@ -324,14 +342,13 @@ fn no_controller_closes_below_d_safe_on_a_standing_car() {
 fn no_controller_closes_below_d_safe_behind_a_car_braking_hard() {
     let p = params();
     let dt = 0.01;
-    let delay_ticks = (p.actuator_delay_s / dt).round() as usize;
     for (v0, v_lead0) in [(13.0, 17.0), (15.0, 15.0), (10.0, 17.88), (17.0, 12.0)] {
         for gap0 in [30.0, 50.0, 80.0] {
             let mut e = envelope();
             let inbox = inbox_with(None);
             let (mut gap, mut v, mut a) = (gap0, v0, 0.0);
             let (mut v_lead, mut a_lead) = (v_lead0, 0.0);
-            let mut queue = vec![0.0; delay_ticks.max(1)];
+            let mut act = Actuator::new(&p, dt);
             let mut min_gap = gap;
             let mut fired_at = None;
             for k in 0..6000u64 {
@@ -346,11 +363,8 @@ fn no_controller_closes_below_d_safe_behind_a_car_braking_hard() {
                 if cmd.reason == ModeReason::RadarGap as u8 && fired_at.is_none() {
                     fired_at = Some(gap);
                 }
-                queue.push(cmd.accel_mps2);
-                let wanted = queue.remove(0);
-                let step = p.jerk_max_mps3 * dt;
-                a = (a + (wanted - a).clamp(-step, step)).clamp(-p.d_max_mps2, p.a_max_mps2);
-                a_lead = (a_lead - step).max(-p.d_max_mps2);
+                a = act.apply(cmd.accel_mps2);
+                a_lead = (a_lead - p.jerk_max_mps3 * dt).max(-p.d_max_mps2);
                 let v_next = (v + a * dt).max(0.0);
                 let vl_next = (v_lead + a_lead * dt).max(0.0);
                 gap -= 0.5 * (v + v_next) * dt - 0.5 * (v_lead + vl_next) * dt;
