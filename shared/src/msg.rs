@@ -345,10 +345,13 @@ pub enum Mode {
     StopAtLine = 9,
     /// The car's process is gone: the plant holds its brakes until it stands.
     Halted = 10,
+    /// Coop-EAD: the reference's messages are late, but it is the car the radar sees
+    /// ahead: following by Eq. 22 on the radar's measurement of it.
+    RadarConsensus = 11,
 }
 
 impl Mode {
-    pub const ALL: [Mode; 11] = [
+    pub const ALL: [Mode; 12] = [
         Mode::Waiting,
         Mode::EcoApproach,
         Mode::GapControl,
@@ -360,6 +363,7 @@ impl Mode {
         Mode::Acc,
         Mode::StopAtLine,
         Mode::Halted,
+        Mode::RadarConsensus,
     ];
 
     pub fn from_u8(v: u8) -> Option<Mode> {
@@ -380,6 +384,7 @@ impl Mode {
             Mode::Acc => "acc",
             Mode::StopAtLine => "stop_at_line",
             Mode::Halted => "halted",
+            Mode::RadarConsensus => "radar_consensus",
         }
     }
 }
@@ -418,10 +423,14 @@ pub enum ModeReason {
     /// Coop-EAD: no car heard for 1 s, so the plan's lane change cannot be judged
     /// safe: driving as Ego-EAD in its own lane until the road is heard again.
     V2vSilent = 10,
+    /// Coop-EAD: the reference's BSM announces an arrival its plan entry does not (one
+    /// of the two missed a replan): no formation across two plans, driving as ACC
+    /// until they agree.
+    PlanMismatch = 11,
 }
 
 impl ModeReason {
-    pub const ALL: [ModeReason; 11] = [
+    pub const ALL: [ModeReason; 12] = [
         ModeReason::Nominal,
         ModeReason::NoPlan,
         ModeReason::ReferenceStale,
@@ -433,6 +442,7 @@ impl ModeReason {
         ModeReason::AheadOfGreen,
         ModeReason::RadarGap,
         ModeReason::V2vSilent,
+        ModeReason::PlanMismatch,
     ];
 
     pub fn from_u8(v: u8) -> Option<ModeReason> {
@@ -452,6 +462,7 @@ impl ModeReason {
             ModeReason::AheadOfGreen => "ahead_of_green",
             ModeReason::RadarGap => "radar_gap",
             ModeReason::V2vSilent => "v2v_silent",
+            ModeReason::PlanMismatch => "plan_mismatch",
         }
     }
 }

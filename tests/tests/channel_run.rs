@@ -408,41 +408,63 @@ fn coop_stays_safe_under_loss_and_latency_and_a_silent_leader() {
         "{}",
         m["channel"]
     );
-    // Its follower (car 2) and the other lane's string leader (car 4) extrapolate it
-    // for up to 1 s after its last BSM, then drive by ACC until it is heard again; car
-    // 1 itself hears no SPaT and brakes for the line 2 s in, until its radio returns.
-    let changes = mode_changes(&out);
+    // The other lane's string leader (car 4) extrapolates it for up to 1 s after its
+    // last BSM, then drives by ACC until it is heard again. Its follower (car 2) sees
+    // it on its radar where the late BSM puts it, and follows it by Eq. 22 on the
+    // radar's measurement; past 3 s without a BSM it takes the radar's car for it.
+    // Car 1 itself hears no SPaT and brakes for the line 2 s in, until its radio
+    // returns.
+    assert_the_string_rides_out_a_silent_leader(&out, t);
+}
+
+/// The silent-leader run of `coop_stays_safe_under_loss_and_latency_and_a_silent_leader`:
+/// who falls back to what, when, and back.
+fn assert_the_string_rides_out_a_silent_leader(out: &Path, t: &Value) {
+    let changes = mode_changes(out);
     // Every change of mode (or of its reason) in the recorded commands is an event.
     // The count also includes each car's first command and the changes asserted below.
-    let n = assert_every_mode_change_is_an_event(&out);
+    let n = assert_every_mode_change_is_an_event(out);
     assert!(n >= 16 + 8, "only {n} mode changes");
-    let mut car2_acc_s = f64::NAN;
-    for car in [2, 4] {
-        let x = find_change(
-            &changes,
-            car,
-            "extrapolating",
-            "reference_stale",
-            (12.2, 12.5),
-        );
-        let a = find_change(&changes, car, "acc", "reference_lost", (x.t_s, 13.2));
-        assert_eq!(a.from, "extrapolating");
-        assert!(a.t_s - x.t_s <= 1.0, "{x:?} {a:?}");
-        if car == 2 {
-            car2_acc_s = a.t_s;
-        }
-    }
+    let x = find_change(
+        &changes,
+        4,
+        "extrapolating",
+        "reference_stale",
+        (12.2, 12.5),
+    );
+    let a = find_change(&changes, 4, "acc", "reference_lost", (x.t_s, 13.2));
+    assert_eq!(a.from, "extrapolating");
+    assert!(a.t_s - x.t_s <= 1.0, "{x:?} {a:?}");
     find_change(&changes, 4, "consensus", "nominal", (17.0, 17.5));
-    // Car 2 follows car 1 in its lane. It stays on ACC until it hears car 1 again,
-    // which happens when the silence ends at 17.0 s (with car 4). Then it rejoins
-    // under the consensus law, reason nominal. Behind a car that has been braking for
-    // the line, the radar layers may override the law on that tick (`gap_control`,
-    // still nominal). So either mode counts, within 1 s of the silence's end.
+    find_change(
+        &changes,
+        2,
+        "radar_consensus",
+        "reference_stale",
+        (12.2, 12.5),
+    );
+    let unheard = find_change(
+        &changes,
+        2,
+        "radar_consensus",
+        "reference_lost",
+        (14.9, 15.6),
+    );
+    assert!(
+        !changes
+            .iter()
+            .any(|c| c.car == 2 && c.to == "acc" && (12.0..17.0).contains(&c.t_s)),
+        "car 2 fell back to ACC behind a car its radar sees"
+    );
+    // It follows the radar until it hears car 1 again, which happens when the silence
+    // ends at 17.0 s (with car 4). Then it rejoins under the consensus law, reason
+    // nominal. Behind a car that has been braking for the line, the radar layers may
+    // override the law on that tick (`gap_control`, still nominal). So either mode
+    // counts, within 1 s of the silence's end.
     let rejoin = changes
         .iter()
-        .find(|c| c.car == 2 && c.t_s > car2_acc_s)
-        .unwrap_or_else(|| panic!("car 2 never leaves acc after {car2_acc_s} s"));
-    assert_eq!(rejoin.from, "acc", "{rejoin:?}");
+        .find(|c| c.car == 2 && c.t_s > unheard.t_s && c.reason == "nominal")
+        .unwrap_or_else(|| panic!("car 2 never rejoins after {} s", unheard.t_s));
     assert!(
         ["consensus", "gap_control"].contains(&rejoin.to.as_str()) && rejoin.reason == "nominal",
         "car 2 does not rejoin the string: {rejoin:?}"

@@ -384,12 +384,13 @@ fn malformed_bsms_are_rejected_counted_and_never_acted_on() {
         m["channel"]
     );
     assert_eq!(m["totals"]["collisions"], 0);
-    // Its follower heard nothing it could use from car 3, and fell back.
+    // Its follower heard nothing it could use from car 3, and fell back (to car 3
+    // as its radar measures it, or to ACC).
     let ev = events(&out);
     assert!(ev.iter().any(|e| {
         let m = &e["msg"];
         m["car"] == 6
-            && m["reason"] == "reference_lost"
+            && ["reference_stale", "reference_lost"].contains(&m["reason"].as_str().unwrap_or(""))
             && (10.0..11.5).contains(&e["t_s"].as_f64().unwrap())
     }));
 }

@@ -39,11 +39,13 @@ use shared::arrival::QUEUE_SPEED_MPS;
 use shared::fleet::VehicleParams;
 use shared::msg::{Bsm, Command, Mode, ModeReason, PlanEntry, Role, Sensed};
 use shared::profile::{ApproachProfile, Limits};
+use shared::signal::PhaseState;
 
 use crate::SafetyContext;
 use crate::ego::EgoController;
 use crate::gap::{GapPolicy, emergency_brake_needed, gap_cap};
 use crate::inbox::Inbox;
+use reference::extrapolated;
 
 /// a_ij of Eq. 22 (1/s^2).
 pub const K_CONSENSUS: f64 = 0.4;
@@ -70,6 +72,19 @@ const REFERENCE_TIMEOUT_S: f64 = 0.35;
 /// An older one is extrapolated (at its reported acceleration) up to this age (s),
 /// then the car falls back to sensor-based ACC until it hears the reference again.
 pub const EXTRAPOLATION_LIMIT_S: f64 = 1.0;
+/// A follower whose reference is late recognises it in the radar's car ahead up to
+/// this long after its last BSM (s): a reference last heard longer ago is no longer
+/// placed well enough to tell it from a car that came between.
+const RADAR_ASSOCIATION_S: f64 = 3.0;
+/// How far (m) the radar's car ahead may lie from where the reference's last BSM,
+/// extrapolated, puts it, beyond what hard braking or acceleration since explains:
+/// GPS error and the reported state's rounding.
+const RADAR_MATCH_M: f64 = 3.0;
+/// A plan entry and a BSM sent this long after it (s) were made from the same plan if
+/// both cars heard it: the plan's period of re-broadcast, and the BSM's.
+const PLAN_SETTLE_S: f64 = 0.3;
+/// A reference's announced arrival this far (s) from its plan entry's is another plan.
+const PLAN_MISMATCH_S: f64 = 0.25;
 /// A cluster leader that has heard no SPaT for this long (s, 20 SPaT periods) stops
 /// at the line.
 pub const SPAT_TIMEOUT_S: f64 = 2.0;
@@ -89,6 +104,12 @@ const LANE_CHANGE_MARGIN_M: f64 = 1.0;
 /// still to change into its lane (m).
 const LANE_CHANGE_ROOM_M: f64 = 0.5;
 
+/// What following the reference comes to: an acceleration, or another command.
+enum Follow {
+    Accel(f64),
+    Instead(Command),
+}
+
 #[derive(Debug, Clone, Copy)]
 struct LeaderPlan {
     target_s: f64,
@@ -106,6 +127,8 @@ pub struct CoopController {
     v_cruise_mps: Option<f64>,
     /// (plan id, tick sent) of a plan entry that expired.
     expired_plan: Option<(u32, u64)>,
+    /// (plan id, tick) of the plan this car heard first at that tick.
+    plan_heard: Option<(u32, u64)>,
 }
 
 impl CoopController {
@@ -118,6 +141,7 @@ impl CoopController {
             leader: None,
             v_cruise_mps: None,
             expired_plan: None,
+            plan_heard: None,
         }
     }
 
@@ -200,6 +224,9 @@ impl CoopController {
             cmd.mode = Mode::Finished as u8;
             return cmd;
         }
+        if self.plan_heard.is_none_or(|(id, _)| id != plan.plan_id) {
+            self.plan_heard = Some((plan.plan_id, s.k));
+        }
         let v_lim = map.speed_limit_mps;
         let d_m = map.stop_line_m - s.x_front_m;
         let committed =
@@ -242,6 +269,22 @@ impl CoopController {
         let mut green = self.plan_guard(s, &plan, d_m, inbox);
         let a = match Role::from_u8(plan.role) {
             Some(Role::ClusterLeader)
+                if d_m > 0.0
+                    && !committed
+                    && self.age_k_s(s, spat.k) > SPAT_TIMEOUT_S
+                    && PhaseState::from_code(s.signal_seen) == Some(PhaseState::Green) =>
+            {
+                // No SPaT, but the camera shows the green: the leader departs through
+                // it as the head of a queue does (the safety envelope judges the
+                // yellow it may meet). Held to the stop line until SPaT came back, the
+                // leaders of the RSU down from 22 s to 32 s stood through the whole
+                // first green, and Coop-EAD got fewer cars through it than Ego-EAD.
+                cmd.mode = Mode::EcoApproach as u8;
+                cmd.reason = ModeReason::SpatLost as u8;
+                self.leader = None;
+                shared::arrival::departure_accel_mps2(s.speed_mps, v_cruise)
+            }
+            Some(Role::ClusterLeader)
                 if d_m > 0.0 && !committed && self.age_k_s(s, spat.k) > SPAT_TIMEOUT_S =>
             {
                 // Without SPaT the leader cannot know its green is still coming: it
@@ -258,23 +301,9 @@ impl CoopController {
                 self.leader_accel(s, &plan, d_m, v_lim, v_cruise)
             }
             Some(Role::StringLeader) | Some(Role::Follower) => {
-                match inbox.bsm_of(plan.predecessor_id) {
-                    Some(b) if self.age_s(s, b) <= REFERENCE_TIMEOUT_S => {
-                        self.consensus_accel(s, &plan, b)
-                    }
-                    Some(b) if self.age_s(s, b) <= EXTRAPOLATION_LIMIT_S => {
-                        cmd.mode = Mode::Extrapolating as u8;
-                        cmd.reason = ModeReason::ReferenceStale as u8;
-                        let now = extrapolated(b, self.age_s(s, b), s.k);
-                        self.consensus_accel(s, &plan, &now)
-                    }
-                    // Nothing heard from the reference yet, or no longer (it ended
-                    // its trip, or its radio went quiet): sensor-based ACC until it
-                    // is heard again.
-                    _ if s.k > 0 => {
-                        return self.fallback(s, inbox, Some(Mode::Acc), ModeReason::ReferenceLost);
-                    }
-                    _ => 0.0,
+                match self.follow_reference(s, inbox, &plan, &mut cmd) {
+                    Follow::Accel(a) => a,
+                    Follow::Instead(c) => return c,
                 }
             }
             None => 0.0,
@@ -350,84 +379,6 @@ impl CoopController {
 
     fn age_s(&self, s: &Sensed, b: &Bsm) -> f64 {
         s.k.saturating_sub(b.k) as f64 * self.step_s
-    }
-
-    /// Eq. 22 against the reference car's BSM (its last, or that extrapolated).
-    ///
-    /// In equilibrium Eq. 22 holds the gap `d_g = v_j (t_g + tau)` behind the
-    /// reference's position as its BSM reported it, `age` ago, so the headway at the
-    /// line is `t_g + (l_f + l_r) / v_j + tau + age`. We choose t_g so that this is the
-    /// planned headway t_h (paper-notes 6).
-    fn consensus_accel(&self, s: &Sensed, plan: &PlanEntry, j: &Bsm) -> f64 {
-        let p = &self.params;
-        let x_i = s.x_front_m - p.antenna_to_front_m;
-        let age = (s.k.saturating_sub(j.k)) as f64 * self.step_s;
-        let tau = age + p.actuator_delay_s;
-        let v_j = j.speed_mps;
-        let t_h = plan.planned_arrival_s - plan.predecessor_arrival_s;
-        // The reference is the car ahead in our lane, except for the first car of a
-        // lane, whose reference is the cluster leader on another lane.
-        let behind_in_lane = plan.role == Role::Follower as u8 || plan.seq > 1;
-        // In a queue discharge a follower keeps the string spacing behind the car
-        // ahead, however far apart their planned arrivals are: that spacing is what
-        // the RSU timed the discharge with (`shared::arrival::discharge_step`).
-        let discharge = behind_in_lane && plan.discharge == 1;
-        let (lengths, t_h) = if behind_in_lane {
-            // l_if + l_jr: our antenna to our front, their antenna to their rear.
-            let l_jr = (j.length_m - p.antenna_to_front_m).max(0.0);
-            let t_h = if discharge { p.headway_coop_s } else { t_h };
-            (p.antenna_to_front_m + l_jr, t_h.max(p.headway_coop_s))
-        } else {
-            // A string leader keeps the offset of the planned arrivals to the cluster
-            // leader on another lane: no bodies to keep apart, zero when side by side,
-            // and negative when its string is planned to cross first (the leader's
-            // string waits for a tail that the string leader's does not).
-            (0.0, t_h)
-        };
-        let t_g = t_h - lengths / v_j.max(1.0) - tau - age;
-        let d_g = v_j * (t_g + tau) * p.braking_factor;
-        let d_g = if discharge {
-            d_g.max(shared::arrival::string_gap_m(v_j, p.d_safe_m))
-        } else if behind_in_lane {
-            d_g.max(p.d_safe_m)
-        } else {
-            d_g
-        };
-        // A predecessor still to change into our lane needs its blind spot clear
-        // (`lane_change_is_safe`) behind its place. Closer, both wait for good: on a
-        // generated fleet a cluster leader stood at the line beside its lane for 10 s
-        // of green, its follower 2.5 m behind the place it was to take.
-        // (Only in a slow string, where 1 s is too short a headway for a safe gap:
-        // faster, the spacing leaves that room or nearly, and held further back at
-        // 13 m/s the follower cost its string the green under `outages.toml`.)
-        let slow =
-            shared::arrival::min_string_headway_s(v_j, p.length_m(), p.d_safe_m, p.headway_coop_s)
-                > p.headway_coop_s + 1e-9;
-        let d_g = if behind_in_lane && (j.lane != s.lane || j.changing_lane == 1) && slow {
-            d_g.max(shared::msg::BLIND_SPOT_M + LANE_CHANGE_ROOM_M)
-        } else {
-            d_g
-        };
-        // Eq. 22.
-        // Eq. 22 written as K gamma [ e_x / gamma + (v_j - v_i) ]. Far from its place
-        // a car would close (or open) the gap at e_x / gamma, which overshoots once
-        // acceleration saturates; so the relative speed the spacing term asks for is
-        // capped by the braking curve sqrt(2 b e_x) of a comfortable deceleration b.
-        // Within 2 b gamma^2 (about 19 m) of its place this is exactly Eq. 22.
-        let e_x = j.x_m - x_i - lengths - d_g;
-        let closing =
-            e_x.signum() * (e_x.abs() / GAMMA).min((2.0 * APPROACH_DECEL_MPS2 * e_x.abs()).sqrt());
-        let feedforward = if plan.discharge == 1 && j.accel_mps2.is_finite() {
-            // A queue accelerates away from the line: without the reference's own
-            // acceleration, Eq. 22 holds a steady acceleration a only a / K (5 m at
-            // 2 m/s^2) behind its place, and every car of the queue crossed later.
-            // So for a string leader beside the departing cluster leader: without
-            // it, it crossed 0.2-0.3 s late and its string 0.8 s late.
-            j.accel_mps2.max(0.0)
-        } else {
-            0.0
-        };
-        feedforward + GAMMA * K_CONSENSUS * (closing + v_j - s.speed_mps)
     }
 
     /// The cluster leader's eco-approach (Eq. 23-30 as paper-notes 7 reads them).
@@ -612,22 +563,6 @@ impl CoopController {
     }
 }
 
-/// The reference's state `age_s` after its BSM, at its reported acceleration (no
-/// reversing), stamped as if sent at tick `now_k`.
-fn extrapolated(b: &Bsm, age_s: f64, now_k: u64) -> Bsm {
-    // A braking car stops; it does not reverse.
-    let t_stop = if b.accel_mps2 < 0.0 {
-        (b.speed_mps / -b.accel_mps2).min(age_s)
-    } else {
-        age_s
-    };
-    Bsm {
-        k: now_k,
-        x_m: b.x_m + b.speed_mps * t_stop + 0.5 * b.accel_mps2 * t_stop * t_stop,
-        speed_mps: (b.speed_mps + b.accel_mps2 * t_stop).max(0.0),
-        ..*b
-    }
-}
-
+mod reference;
 #[cfg(test)]
 mod tests;

@@ -11,7 +11,9 @@
 //!   line unless a green is proven for its arrival, by either
 //!   - a fresh SPaT (at most `SPAT_STALE_S` old) that the camera does not
 //!     contradict, announcing a green window the car can reach the line in before its
-//!     yellow ends (and before that window starts, the car stays able to stop); or
+//!     yellow ends (and before that window starts, the car stays able to be held off
+//!     the line until it does: braking fully from its next command, it stops or
+//!     reaches the line after the green begins, `Envelope::latest_arrival_s`); or
 //!   - the camera (`Sensed::signal_seen`) showing green, with the car out of the
 //!     dilemma zone now and a moment from now: a yellow beginning then would find it
 //!     either able to stop before the line, or reaching the line before the yellow
@@ -41,11 +43,10 @@ const YELLOW_MARGIN_S: f64 = 0.5;
 /// How far ahead (s) the envelope looks for a state it could not brake out of: the
 /// actuator delay and a few control steps of the acceleration ramping down.
 const LOOKAHEAD_S: f64 = 0.3;
-/// How early (s) a car's predicted arrival may be before its green begins: the
-/// prediction holds the acceleration, which is early for an approach easing into
-/// the line on time, and the controllers' own guard keeps the true arrival after the
-/// start (the envelope is for their failures, not their tracking noise).
-const EARLY_TOLERANCE_S: f64 = 0.1;
+/// How late after its green (s) a car held for it aims to reach the line: its
+/// actuator follows the cap 50 ms late and at the jerk bound, and aimed at the
+/// green's first instant, a car held at 2.5 m/s under 90 % loss crossed 4 ms early.
+const HOLD_LATE_S: f64 = 0.1;
 /// What the radar rule keeps over d_safe (m): the discretisation of its simulation.
 const RADAR_MARGIN_M: f64 = 0.1;
 /// The envelope's braking curve, as a share of the car's d_max.
@@ -266,7 +267,8 @@ impl Envelope {
                 LineHold::ForGreen
             }
             (SignalProof::Spat { t_to_green_s }, _)
-                if t_to_green_s > 0.0 && !self.waits_for_green(d_m, s, t_to_green_s) =>
+                if t_to_green_s > 0.0
+                    && !self.waits_for_green(d_m, s, t_to_green_s, cmd.accel_mps2) =>
             {
                 LineHold::ForGreen
             }
@@ -287,10 +289,21 @@ impl Envelope {
         };
         let decel = ENVELOPE_DECEL_SHARE * p.d_max_mps2;
         if let Some(cap) =
-            crate::stop_line_cap_at(decel, d_m, s.speed_mps, t_to_green_s, 0.0, reaction)
+            crate::stop_line_cap_at(decel, d_m, s.speed_mps, t_to_green_s, HOLD_LATE_S, reaction)
             && cap < cmd.accel_mps2
         {
             cmd.accel_mps2 = cap.max(-p.d_max_mps2);
+            cmd.mode = Mode::StopAtLine as u8;
+            cmd.reason = reason as u8;
+        }
+        // The cap aims after the green on a softer curve; where even it would let
+        // the car reach the line early, brake fully (always still enough: checked
+        // every tick).
+        if self.hold == LineHold::ForGreen
+            && cmd.accel_mps2 > -p.d_max_mps2
+            && !self.waits_for_green(d_m, s, t_to_green_s, cmd.accel_mps2)
+        {
+            cmd.accel_mps2 = -p.d_max_mps2;
             cmd.mode = Mode::StopAtLine as u8;
             cmd.reason = reason as u8;
         }
@@ -321,7 +334,13 @@ impl Envelope {
                 .find(|w| now + earliest_s <= w.end_s + w.yellow_s - YELLOW_MARGIN_S)
             {
                 let t_to_green_s = (w.start_s - now).max(0.0);
-                if t_to_green_s <= 0.0 || can_stop_before(d_m, s.speed_mps, s.accel_mps2, p) {
+                // Proven also for a car that can no longer stop but can still be
+                // held off the line until its green (the hold's work): proof for it
+                // ended at its stopping distance once, and a car held at 2.5 m/s
+                // went on free, 4 ms early.
+                if t_to_green_s <= 0.0
+                    || self.latest_arrival_s(d_m, s, -p.d_max_mps2) >= t_to_green_s
+                {
                     return SignalProof::Spat { t_to_green_s };
                 }
             }
@@ -346,13 +365,59 @@ impl Envelope {
         self.stoppable_or(d_m, s, |t_line_s, _| t_line_s <= clear_s)
     }
 
-    /// Whether the car, a green beginning in `t_to_green_s` ahead, is sure not to be
-    /// over the line before it, now and `LOOKAHEAD_S` from now: able to stop at d_max,
-    /// or at its speed and acceleration reaching the line only after the green begins.
-    fn waits_for_green(&self, d_m: f64, s: &Sensed, t_to_green_s: f64) -> bool {
-        self.stoppable_or(d_m, s, |t_line_s, after_s| {
-            after_s + t_line_s >= t_to_green_s - EARLY_TOLERANCE_S
-        })
+    /// Whether the car, a green beginning in `t_to_green_s` ahead, can still be kept
+    /// off the line until then after `proposed_mps2` is sent now: braking fully from
+    /// the next command on, it stops before the line or reaches it once the green
+    /// has begun ([`Self::latest_arrival_s`]). Checked so every tick, braking fully
+    /// is always still enough, as in the radar rule. (Judged instead by the arrival
+    /// at the acceleration held, a prediction that needed 0.1 s of tolerance for
+    /// approaches easing in on time, a car let through crossed 4 ms before green.)
+    fn waits_for_green(&self, d_m: f64, s: &Sensed, t_to_green_s: f64, proposed_mps2: f64) -> bool {
+        self.latest_arrival_s(d_m, s, proposed_mps2) >= t_to_green_s
+    }
+
+    /// When (s from now) the car, `d_m` before the line, reaches it sending
+    /// `proposed_mps2` now and braking fully from the next command on: the latest it
+    /// can. Infinite when that stops it before the line. The actuator simulated as
+    /// the plant has it, tick by tick (the commands in its delay line first, the
+    /// acceleration moving at the jerk bound), the crossing interpolated within its
+    /// tick as the referee does.
+    pub fn latest_arrival_s(&self, d_m: f64, s: &Sensed, proposed_mps2: f64) -> f64 {
+        let p = &self.params;
+        if d_m <= 0.0 {
+            return 0.0;
+        }
+        let dt = self.step_s;
+        let step_da = p.jerk_max_mps3 * dt;
+        let (mut d, mut v, mut a, mut t) = (d_m, s.speed_mps, s.accel_mps2, 0.0);
+        let mut queued = self.sent.oldest_first().chain([proposed_mps2]);
+        let max_ticks = (60.0 / dt) as u32;
+        for _ in 0..max_ticks {
+            let wanted = queued.next();
+            if wanted.is_none() && a <= -p.d_max_mps2 {
+                // At d_max from here on: the rest in closed form.
+                let dm = p.d_max_mps2;
+                let disc = v * v - 2.0 * dm * d;
+                return if disc <= 0.0 {
+                    f64::INFINITY
+                } else {
+                    t + (v - disc.sqrt()) / dm
+                };
+            }
+            let wanted = wanted.unwrap_or(-p.d_max_mps2);
+            a = wanted
+                .clamp(a - step_da, a + step_da)
+                .clamp(-p.d_max_mps2, p.a_max_mps2);
+            let v_next = (v + a * dt).max(0.0);
+            let covered = 0.5 * (v + v_next) * dt;
+            if covered >= d {
+                return t + dt * d / covered;
+            }
+            d -= covered;
+            v = v_next;
+            t += dt;
+        }
+        f64::INFINITY
     }
 
     /// Whether, now and `LOOKAHEAD_S` from now (the car keeping its acceleration until

@@ -81,8 +81,8 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         println!("plot: {}", p.display());
     }
     println!(
-        "collisions over all runs: {}, smallest gap: {:.2} m",
-        report.collisions, report.min_gap_m
+        "over all runs: {} collisions, {} red-light violations, {} unfinished trips, smallest gap {:.2} m",
+        report.collisions, report.red_light_violations, report.unfinished_trips, report.min_gap_m
     );
     Ok(())
 }

@@ -91,6 +91,16 @@ pub struct Totals {
     pub max_abs_accel_mps2: f64,
     pub max_abs_jerk_mps3: f64,
     pub finished: u32,
+    /// Trips not finished when the recording ends.
+    pub unfinished: u32,
+}
+
+impl Totals {
+    /// What makes a run unsafe, counted: collisions, red-light violations and trips
+    /// that never finished (a gap below d_safe is the min gap's to tell).
+    pub fn safety_violations(&self) -> u32 {
+        self.collisions + self.red_light_violations + self.unfinished
+    }
 }
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -594,6 +604,7 @@ fn totals_of(vehicles: &[VehicleMetrics], collisions: u32, red: u32, stalled: u3
         max_abs_accel_mps2: fold_max(|v| v.max_abs_accel_mps2),
         max_abs_jerk_mps3: fold_max(|v| v.max_abs_jerk_mps3),
         finished: vehicles.iter().filter(|v| v.finished).count() as u32,
+        unfinished: vehicles.iter().filter(|v| !v.finished).count() as u32,
     }
 }
 

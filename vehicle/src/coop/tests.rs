@@ -119,6 +119,8 @@ fn scene(k: u64, role: Role) -> (CoopController, Sensed, Inbox) {
     (c, s, inbox)
 }
 
+/// Car 1's BSM sent at `sent_k`, announcing the arrival the scene's plan gives it
+/// (`scene` at tick 1000: 8 s on).
 fn reference_bsm(sent_k: u64, x_m: f64) -> Bsm {
     Bsm {
         k: sent_k,
@@ -128,6 +130,7 @@ fn reference_bsm(sent_k: u64, x_m: f64) -> Bsm {
         speed_mps: 12.0,
         accel_mps2: -1.0,
         length_m: 5.0,
+        planned_arrival_s: 1000.0 * STEP + 8.0,
         ..Bsm::default()
     }
 }
@@ -502,19 +505,31 @@ fn consensus_law_takes_tau_from_the_reference_bsm_age() {
     );
 }
 
+/// What the follower hears of its reference in `acc_fallback_keeps_a_larger_gap_than_consensus`.
+#[derive(Clone, Copy, PartialEq)]
+enum Heard {
+    /// Every tick.
+    Always,
+    /// Never (V2V down): the radar's car ahead is taken for it.
+    Never,
+    /// 2 s late, 60 m ahead of the radar's car: that car is not the reference.
+    Elsewhere,
+}
+
 /// The fallback keeps a larger headway than consensus. The same car is behind the
 /// same reference (12 m/s, 10 m bumper gap, both at 12 m/s), for 15 s of simple
 /// kinematics with the plant's actuator (its delay, jerk and acceleration bounds).
 /// When it hears the reference every tick, the consensus law closes to the 1 s
-/// string, a gap of v t_h - (l_f + l_r) = 7 m. With the reference lost, ACC at the
-/// Ego-EAD headway brakes at once and only opens the gap.
+/// string, a gap of v t_h - (l_f + l_r) = 7 m; so it does on the radar's measurement
+/// when it never hears it. When what it heard last puts the reference elsewhere, ACC
+/// at the Ego-EAD headway brakes at once and only opens the gap.
 #[test]
 fn acc_fallback_keeps_a_larger_gap_than_consensus() {
     let k0 = 1000;
     let v_ref = 12.0;
     let g0 = 10.0;
     // (first commanded acceleration, smallest gap, last gap)
-    let follow = |heard: bool| -> (f64, f64, f64) {
+    let follow = |heard: Heard| -> (f64, f64, f64) {
         let (mut c, s0, mut inbox) = scene(k0, Role::Follower);
         let p = c.params.clone();
         let delay = (p.actuator_delay_s / STEP).round() as usize;
@@ -527,12 +542,17 @@ fn acc_fallback_keeps_a_larger_gap_than_consensus() {
             let k = k0 + n;
             let gap = ref_front - 5.0 - x;
             min_gap = min_gap.min(gap);
-            if heard {
+            match heard {
                 // Its BSM of the last tick (antenna 3 m behind its front).
-                inbox.put_bsm(Bsm {
+                Heard::Always => inbox.put_bsm(Bsm {
                     accel_mps2: 0.0,
                     ..reference_bsm(k - 1, ref_front - v_ref * STEP - 3.0)
-                });
+                }),
+                Heard::Elsewhere => inbox.put_bsm(Bsm {
+                    accel_mps2: 0.0,
+                    ..reference_bsm(k - 200, ref_front + 60.0 - 2.0 * v_ref - 3.0)
+                }),
+                Heard::Never => {}
             }
             // The plan is re-broadcast: it never expires here.
             let mut e = inbox.plan.unwrap();
@@ -552,19 +572,23 @@ fn acc_fallback_keeps_a_larger_gap_than_consensus() {
             };
             let cmd = c.step(&s, &inbox);
             let (mode, reason) = mode_of(&cmd);
-            if heard {
+            match heard {
                 // The radar layers may override the law (still nominal).
-                assert!(
+                Heard::Always => assert!(
                     matches!(mode, Mode::Consensus | Mode::GapControl)
                         && reason == ModeReason::Nominal,
                     "tick {n}: {cmd:?}"
-                );
-            } else {
-                assert_eq!(
+                ),
+                Heard::Never => assert!(
+                    matches!(mode, Mode::RadarConsensus | Mode::GapControl)
+                        && reason == ModeReason::ReferenceLost,
+                    "tick {n}: {cmd:?}"
+                ),
+                Heard::Elsewhere => assert_eq!(
                     (mode, reason),
                     (Mode::Acc, ModeReason::ReferenceLost),
                     "tick {n}: {cmd:?}"
-                );
+                ),
             }
             if n == 0 {
                 first = cmd.accel_mps2;
@@ -585,8 +609,13 @@ fn acc_fallback_keeps_a_larger_gap_than_consensus() {
         }
         (first, min_gap, ref_front - 5.0 - x)
     };
-    let (cons_first, cons_min, cons_last) = follow(true);
-    let (acc_first, acc_min, acc_last) = follow(false);
+    let (cons_first, cons_min, cons_last) = follow(Heard::Always);
+    let (acc_first, acc_min, acc_last) = follow(Heard::Elsewhere);
+    let (radar_first, radar_min, radar_last) = follow(Heard::Never);
+    // On the radar the law does what it does on the BSMs, without their age.
+    assert!(radar_first > 0.5, "radar {radar_first} m/s^2");
+    assert!((radar_last - 7.0).abs() < 0.2, "radar gap {radar_last} m");
+    assert!(radar_min > 6.5, "radar min gap {radar_min} m");
     // At the start the consensus law closes the 10 m gap, and ACC brakes.
     assert!(
         cons_first > 0.5 && acc_first < -1.0,
@@ -603,4 +632,117 @@ fn acc_fallback_keeps_a_larger_gap_than_consensus() {
         acc_last > 15.0 && acc_last > cons_last + 5.0,
         "acc gap {acc_last} m, consensus {cons_last} m"
     );
+}
+
+/// A follower whose reference's BSM is late follows the car its radar sees ahead
+/// when that car is where the late BSM puts the reference; not when it is elsewhere.
+#[test]
+fn a_late_reference_is_followed_on_the_radar_when_the_radar_sees_it() {
+    let k = 1000;
+    // The reference 20 m ahead (front), its BSM 0.6 s old: antenna 3 m behind its
+    // front, where it was then at 12 m/s and -1 m/s^2.
+    let (mut c, s, mut inbox) = scene(k, Role::Follower);
+    let x_now = 300.0 - 100.0 + 20.0 - 3.0;
+    let x_then = x_now - (12.0 * 0.6 - 0.5 * 0.36);
+    inbox.put_bsm(reference_bsm(k - 60, x_then));
+    let radar = |gap_m: f64| Sensed {
+        has_lead: 1,
+        gap_m,
+        rel_speed_mps: -0.6,
+        lead_accel_mps2: -1.0,
+        ..s
+    };
+    // Its rear bumper 15 m ahead: the radar sees the reference.
+    let cmd = c.step(&radar(15.0), &inbox);
+    assert_eq!(
+        mode_of(&cmd),
+        (Mode::RadarConsensus, ModeReason::ReferenceStale)
+    );
+    let plan = inbox.plan.unwrap();
+    let measured = Bsm {
+        k,
+        x_m: 300.0 - 100.0 + 15.0 + 2.0,
+        speed_mps: 11.4,
+        accel_mps2: -1.0,
+        ..reference_bsm(k - 60, x_then)
+    };
+    let want = c.consensus_accel(&radar(15.0), &plan, &measured);
+    assert!(cmd.accel_mps2 <= want + 1e-12, "{cmd:?} {want}");
+    // A car 6 m ahead is not it (the reference cannot have come 9 m closer in 0.6 s):
+    // Eq. 22 on the extrapolated BSM.
+    // (The radar layers may override the law: gap_control, same reason.)
+    let cmd = c.step(&radar(6.0), &inbox);
+    let (mode, reason) = mode_of(&cmd);
+    assert!(
+        matches!(mode, Mode::Extrapolating | Mode::GapControl)
+            && reason == ModeReason::ReferenceStale,
+        "{cmd:?}"
+    );
+}
+
+/// A cluster leader without SPaT drives on when its camera shows the green, as the
+/// head of a queue departs; on red it brakes for the line.
+#[test]
+fn a_leader_without_spat_goes_on_a_green_its_camera_sees() {
+    let k = 1000;
+    let (mut c, s, mut inbox) = scene(k, Role::ClusterLeader);
+    inbox.spat = Some(Spat {
+        k: k - 250,
+        ..inbox.spat.unwrap()
+    });
+    // Its cruise speed is what it first drove at (12 m/s).
+    c.step(&s, &inbox);
+    // Its planned green has begun.
+    let mut e = inbox.plan.unwrap();
+    e.green_start_s = s.t_s - 1.0;
+    inbox.plan = Some(e);
+    let near = Sensed {
+        x_front_m: 300.0 - 30.0,
+        speed_mps: 6.0,
+        ..s
+    };
+    let green = Sensed {
+        signal_seen: PhaseState::Green.code(),
+        ..near
+    };
+    let cmd = c.step(&green, &inbox);
+    assert_eq!(mode_of(&cmd), (Mode::EcoApproach, ModeReason::SpatLost));
+    assert!(cmd.accel_mps2 > 0.5, "{cmd:?}");
+    let red = Sensed {
+        signal_seen: PhaseState::Red.code(),
+        ..near
+    };
+    let cmd = c.step(&red, &inbox);
+    assert_eq!(mode_of(&cmd), (Mode::StopAtLine, ModeReason::SpatLost));
+    assert!(cmd.accel_mps2 <= 0.0, "{cmd:?}");
+}
+
+/// A reference whose BSM, sent well after we heard our plan, announces another arrival
+/// than our plan gives it follows another plan: no formation on it (ACC, reason
+/// plan_mismatch). Within the tolerance, or just after we heard the plan (the
+/// reference may not have heard it yet), it is followed.
+#[test]
+fn a_reference_on_another_plan_is_not_followed() {
+    let k = 1000;
+    let x_ref = 300.0 - 100.0 + 20.0 - 3.0;
+    // Our plan heard at k; the reference's BSM sent at `sent_k`, announcing `off_s`
+    // later than planned, heard the tick after.
+    let reason = |off_s: f64, sent_k: u64| {
+        let (mut c, s, mut inbox) = scene(k, Role::Follower);
+        c.step(&s, &inbox);
+        inbox.put_bsm(Bsm {
+            planned_arrival_s: 1000.0 * STEP + 8.0 + off_s,
+            ..reference_bsm(sent_k, x_ref + 12.0)
+        });
+        let now = Sensed {
+            k: sent_k + 1,
+            t_s: (sent_k + 1) as f64 * STEP,
+            ..s
+        };
+        mode_of(&c.step(&now, &inbox))
+    };
+    assert_eq!(reason(0.5, k + 99), (Mode::Acc, ModeReason::PlanMismatch));
+    assert_eq!(reason(-0.5, k + 99), (Mode::Acc, ModeReason::PlanMismatch));
+    assert_eq!(reason(0.2, k + 99).1, ModeReason::Nominal);
+    assert_eq!(reason(0.5, k + 10).1, ModeReason::Nominal);
 }

@@ -383,3 +383,63 @@ fn no_controller_closes_below_d_safe_behind_a_car_braking_hard() {
         }
     }
 }
+
+/// Green announced (a fresh SPaT every tick), through a plant-like actuator: a
+/// controller that aims at the line for the green's first instant, or one that just
+/// wants the speed limit, never reaches the line before the green begins, from any
+/// start the envelope could still hold off the line. (Aimed at the first instant,
+/// a car held at 2.5 m/s under 90 % loss crossed 4 ms before it.)
+#[test]
+fn no_controller_reaches_the_line_before_its_green_through_the_envelope() {
+    let p = params();
+    let dt = 0.01;
+    let mut checked = 0;
+    for green_s in [1.3, 2.0, 4.0, 8.0] {
+        for v0 in [2.5, 8.0, 12.0, 17.88] {
+            for d0 in [3.2, 10.0, 30.0, 60.0, 120.0] {
+                for eager in [false, true] {
+                    let mut e = envelope();
+                    let start = car(0, d0, v0, None);
+                    if e.latest_arrival_s(d0, &start, -p.d_max_mps2) < green_s {
+                        continue; // doomed from the start: nothing can hold it
+                    }
+                    checked += 1;
+                    let (mut x, mut v, mut a) = (-d0, v0, 0.0);
+                    let mut act = Actuator::new(&p, dt);
+                    let mut crossed_s = None;
+                    for k in 0..3000u64 {
+                        let t = k as f64 * dt;
+                        let inbox = inbox_with(Some(spat(k, green_s)));
+                        let mut s = car(k, -x, v, None);
+                        s.accel_mps2 = a;
+                        let want = if eager || t >= green_s {
+                            (2.0 * (17.88 - v)).min(p.a_max_mps2)
+                        } else {
+                            2.0 * (-x / (green_s - t) - v)
+                        };
+                        let mut cmd = wanting(want);
+                        e.apply(&s, &inbox, &mut cmd);
+                        a = act.apply(cmd.accel_mps2);
+                        if v + a * dt < 0.0 {
+                            a = -v / dt;
+                        }
+                        let x_next = x + v * dt + 0.5 * a * dt * dt;
+                        v = (v + a * dt).max(0.0);
+                        if x <= 0.0 && x_next > 0.0 && crossed_s.is_none() {
+                            crossed_s = Some(t + dt * -x / (x_next - x));
+                        }
+                        x = x_next;
+                    }
+                    let crossed_s = crossed_s.unwrap_or_else(|| {
+                        panic!("green {green_s} v0 {v0} d0 {d0} eager {eager}: never crossed")
+                    });
+                    assert!(
+                        crossed_s >= green_s,
+                        "green {green_s} v0 {v0} d0 {d0} eager {eager}: crossed at {crossed_s}"
+                    );
+                }
+            }
+        }
+    }
+    assert!(checked > 40, "{checked}");
+}

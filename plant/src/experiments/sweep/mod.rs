@@ -215,6 +215,8 @@ pub struct SweepReport {
     pub csv: PathBuf,
     pub plots: Vec<PathBuf>,
     pub collisions: u32,
+    pub red_light_violations: u32,
+    pub unfinished_trips: u32,
     /// The smallest gap of any run (m; infinite if no car ever had one ahead).
     pub min_gap_m: f64,
 }
@@ -227,7 +229,12 @@ pub fn sweep_and_report(opts: &SweepOptions) -> Result<SweepReport> {
         .with_context(|| format!("writing {}", csv.display()))?;
     let plots =
         plot::plot_sweep(&opts.axes, &outcomes, &opts.out_dir).context("plotting the sweep")?;
-    let collisions = outcomes.iter().map(|o| o.metrics.totals.collisions).sum();
+    let sum = |f: fn(&crate::inspect::metrics::Totals) -> u32| {
+        outcomes.iter().map(|o| f(&o.metrics.totals)).sum::<u32>()
+    };
+    let collisions = sum(|t| t.collisions);
+    let red_light_violations = sum(|t| t.red_light_violations);
+    let unfinished_trips = sum(|t| t.unfinished);
     let min_gap_m = outcomes
         .iter()
         .filter_map(|o| o.metrics.totals.min_gap_m)
@@ -237,6 +244,8 @@ pub fn sweep_and_report(opts: &SweepOptions) -> Result<SweepReport> {
         csv,
         plots,
         collisions,
+        red_light_violations,
+        unfinished_trips,
         min_gap_m,
     })
 }

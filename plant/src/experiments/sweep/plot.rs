@@ -1,5 +1,5 @@
-//! Plots of a parameter sweep (`plant sweep`): four metrics of every run (collisions,
-//! the smallest gap, fuel energy per car, cars through the first green) against the
+//! Plots of a parameter sweep (`plant sweep`): four metrics of every run (safety
+//! violations: collisions, red-light runs and unfinished trips; the smallest gap, fuel energy per car, cars through the first green) against the
 //! varied fault-plan settings.
 //!
 //! One varied key gives line plots: the mean over seeds as a line with markers, every
@@ -51,13 +51,13 @@ pub(super) const MARK_COLOUR: RGBColor = RGBColor(103, 0, 13);
 pub(super) type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 
 /// Write PNG plots of the sweep into `dir` and return their paths:
-/// - with one varied key: one figure `sweep.png` with four panels (collisions, min
-///   gap m, fuel energy kJ per car, cars through the first green) against the key's
+/// - with one varied key: one figure `sweep.png` with four panels (safety
+///   violations: collisions, red-light runs, unfinished trips; min gap m, fuel energy kJ per car, cars through the first green) against the key's
 ///   values: the mean over seeds as a line with markers, and every seed's value as
 ///   small dots; one line per policy if several.
 /// - with two or more varied keys: `sweep.png` as heat maps, one panel per metric,
 ///   x = first key, y = second key, cell = mean over seeds (and over any further
-///   keys; for the min gap the smallest of them), value printed in the cell; 0 collisions green, > 0 red; if several
+///   keys; for the min gap the smallest of them), value printed in the cell; 0 violations green, > 0 red; if several
 ///   policies, one `sweep-<policy>.png` per policy (characters other than ASCII
 ///   letters, digits, `-` and `_` in the name become `_`).
 ///
@@ -118,14 +118,15 @@ pub(super) fn file_safe(name: &str) -> String {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Metric {
-    Collisions,
+    /// Collisions, red-light violations and unfinished trips of a run.
+    Violations,
     MinGap,
     Energy,
     Crossed,
 }
 
 pub(super) const METRICS: [Metric; 4] = [
-    Metric::Collisions,
+    Metric::Violations,
     Metric::MinGap,
     Metric::Energy,
     Metric::Crossed,
@@ -138,7 +139,7 @@ impl Metric {
 
     fn value(self, t: &Totals) -> Option<f64> {
         match self {
-            Metric::Collisions => Some(f64::from(t.collisions)),
+            Metric::Violations => Some(f64::from(t.safety_violations())),
             Metric::MinGap => t.min_gap_m,
             Metric::Energy => Some(t.energy_kj),
             Metric::Crossed => Some(f64::from(t.crossed_first_green)),
@@ -148,7 +149,7 @@ impl Metric {
 
     fn caption(self) -> &'static str {
         match self {
-            Metric::Collisions => "Collisions (count per run)",
+            Metric::Violations => "Collisions, red-light runs, unfinished trips (per run)",
             Metric::MinGap => "Smallest gap to the car ahead (m)",
             Metric::Energy => "Fuel energy (kJ per car)",
             Metric::Crossed => "Cars through the first green (count per run)",
@@ -157,7 +158,7 @@ impl Metric {
 
     fn y_desc(self) -> &'static str {
         match self {
-            Metric::Collisions => "collisions",
+            Metric::Violations => "violations",
             Metric::MinGap => "min gap (m)",
             Metric::Energy => "fuel energy (kJ per car)",
             Metric::Crossed => "cars",
@@ -167,7 +168,7 @@ impl Metric {
     /// A cell's or tick's value as text.
     fn format(self, v: f64) -> String {
         match self {
-            Metric::Collisions | Metric::Crossed => {
+            Metric::Violations | Metric::Crossed => {
                 if (v - v.round()).abs() < 1e-9 {
                     format!("{:.0}", v.round() + 0.0)
                 } else if v.abs() < 1.0 {

@@ -34,7 +34,7 @@ impl Scale {
             });
         let (lo, hi) = if lo.is_finite() { (lo, hi) } else { (0.0, 1.0) };
         let (lo, hi) = match metric {
-            Metric::Collisions => (0.0, hi.max(1.0)),
+            Metric::Violations => (0.0, hi.max(1.0)),
             Metric::MinGap => {
                 let (lo, hi) = (lo.min(D_SAFE_M), hi.max(D_SAFE_M));
                 if hi - lo < 1e-9 {
@@ -51,8 +51,8 @@ impl Scale {
     pub(super) fn colour(&self, v: f64) -> RGBColor {
         let t = (v - self.lo) / (self.hi - self.lo);
         match self.metric {
-            Metric::Collisions if v <= 1e-9 => ZERO_COLLISIONS,
-            Metric::Collisions => lerp(RGBColor(251, 140, 110), RGBColor(153, 0, 13), v / self.hi),
+            Metric::Violations if v <= 1e-9 => ZERO_COLLISIONS,
+            Metric::Violations => lerp(RGBColor(251, 140, 110), RGBColor(153, 0, 13), v / self.hi),
             Metric::MinGap if v < D_SAFE_M => lerp(
                 RGBColor(239, 59, 44),
                 RGBColor(153, 0, 13),
@@ -88,7 +88,7 @@ pub(super) fn heat_figure(
             table.policies[policy]
         ),
         &format!(
-            "cell = mean over {over} (min gap: the smallest); green: no collision; \
+            "cell = mean over {over} (min gap: the smallest); green: no collision, red-light run or unfinished trip; \
              dark red frame: a gap below d_safe = {} m",
             tick(D_SAFE_M)
         ),
@@ -250,7 +250,7 @@ pub(super) fn colour_bar(
     const W: i32 = 24;
     let (lo, hi) = (scale.lo, scale.hi);
     // Collisions: a block for 0 at the bottom, the red ramp of (0, hi] above it.
-    let (ramp_bottom, ramp_lo) = if scale.metric == Metric::Collisions {
+    let (ramp_bottom, ramp_lo) = if scale.metric == Metric::Violations {
         let block = ((bottom - top) / 7).max(14);
         root.draw(&Rectangle::new(
             [(x, bottom - block), (x + W, bottom)],
@@ -285,7 +285,7 @@ pub(super) fn colour_bar(
 
     let mut marks: Vec<(f64, String)> = Vec::new();
     match scale.metric {
-        Metric::Collisions => marks.push((hi, scale.metric.format(hi))),
+        Metric::Violations => marks.push((hi, scale.metric.format(hi))),
         Metric::MinGap => {
             marks.push((D_SAFE_M, format!("{} d_safe", tick(D_SAFE_M))));
             marks.push((lo, scale.metric.format(lo)));

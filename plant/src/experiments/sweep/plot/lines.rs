@@ -152,7 +152,7 @@ pub(super) fn line_panel(
         (lo.min(v), hi.max(v))
     });
     let (y0, y1) = match metric {
-        Metric::Collisions | Metric::Crossed | Metric::MinGap => {
+        Metric::Violations | Metric::Crossed | Metric::MinGap => {
             let floor = if metric == Metric::MinGap {
                 D_SAFE_M
             } else {

@@ -62,6 +62,7 @@ fn totals(collisions: u32, min_gap_m: Option<f64>, energy_kj: f64, crossed: u32)
         max_abs_accel_mps2: 2.5,
         max_abs_jerk_mps3: 4.0,
         finished: 10,
+        unfinished: 0,
     }
 }
 
@@ -269,9 +270,9 @@ fn labels_and_colours() {
     assert_eq!(tick(0.30000000000000004), "0.3");
     assert_eq!(tick(-0.0), "0");
     assert_eq!(tick(100.0), "100");
-    assert_eq!(Metric::Collisions.format(0.25), "0.25");
+    assert_eq!(Metric::Violations.format(0.25), "0.25");
     assert_eq!(file_safe("a b/c"), "a_b_c");
-    let s = Scale::new(Metric::Collisions, vec![0.0, 0.1, 3.0]);
+    let s = Scale::new(Metric::Violations, vec![0.0, 0.1, 3.0]);
     assert_eq!(s.colour(0.0), ZERO_COLLISIONS);
     let red = s.colour(0.1);
     assert!(red.0 > 200 && red.1 < 160, "{red:?}");
