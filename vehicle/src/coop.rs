@@ -267,12 +267,11 @@ impl CoopController {
         }
 
         let mut green = self.plan_guard(s, &plan, d_m, inbox);
+        // No SPaT for its timeout, the line still ahead and stoppable.
+        let spat_lost = d_m > 0.0 && !committed && self.age_k_s(s, spat.k) > SPAT_TIMEOUT_S;
         let a = match Role::from_u8(plan.role) {
             Some(Role::ClusterLeader)
-                if d_m > 0.0
-                    && !committed
-                    && self.age_k_s(s, spat.k) > SPAT_TIMEOUT_S
-                    && PhaseState::from_code(s.signal_seen) == Some(PhaseState::Green) =>
+                if spat_lost && PhaseState::from_code(s.signal_seen) == Some(PhaseState::Green) =>
             {
                 // No SPaT, but the camera shows the green: the leader departs through
                 // it as the head of a queue does (the safety envelope judges the
@@ -284,9 +283,7 @@ impl CoopController {
                 self.leader = None;
                 shared::arrival::departure_accel_mps2(s.speed_mps, v_cruise)
             }
-            Some(Role::ClusterLeader)
-                if d_m > 0.0 && !committed && self.age_k_s(s, spat.k) > SPAT_TIMEOUT_S =>
-            {
+            Some(Role::ClusterLeader) if spat_lost => {
                 // Without SPaT the leader cannot know its green is still coming: it
                 // brakes to stop at the line (unless too close to stop), and plans its
                 // approach afresh when SPaT is heard again.

@@ -106,12 +106,9 @@ impl CoopController {
     /// in another lane: no radar sees it.
     fn radar_reference(&self, s: &Sensed, plan: &PlanEntry, last: &Bsm) -> Option<Bsm> {
         let p = &self.params;
-        let behind_in_lane = plan.role == Role::Follower as u8 || plan.seq > 1;
         let age = self.age_s(s, last);
-        if !behind_in_lane
-            || s.has_lead != 1
-            || !s.gap_m.is_finite()
-            || !s.rel_speed_mps.is_finite()
+        // (A radar reading without a car ahead gives None in `radar_measured`.)
+        if !behind_in_lane(plan)
             || last.lane != s.lane
             || last.changing_lane == 1
             || s.changing_lane == 1
@@ -142,9 +139,8 @@ impl CoopController {
         last: Option<&Bsm>,
     ) -> Option<Bsm> {
         let p = &self.params;
-        let behind_in_lane = plan.role == Role::Follower as u8 || plan.seq > 1;
         if last.is_some_and(|b| self.age_s(s, b) <= RADAR_ASSOCIATION_S)
-            || !behind_in_lane
+            || !behind_in_lane(plan)
             || s.changing_lane == 1
             || s.lane != plan.lane
         {
@@ -179,7 +175,7 @@ impl CoopController {
         let t_h = plan.planned_arrival_s - plan.predecessor_arrival_s;
         // The reference is the car ahead in our lane, except for the first car of a
         // lane, whose reference is the cluster leader on another lane.
-        let behind_in_lane = plan.role == Role::Follower as u8 || plan.seq > 1;
+        let behind_in_lane = behind_in_lane(plan);
         // In a queue discharge a follower keeps the string spacing behind the car
         // ahead, however far apart their planned arrivals are: that spacing is what
         // the RSU timed the discharge with (`shared::arrival::discharge_step`).
@@ -241,6 +237,13 @@ impl CoopController {
         };
         feedforward + GAMMA * K_CONSENSUS * (closing + v_j - s.speed_mps)
     }
+}
+
+/// Whether the plan's reference drives ahead in our lane: a follower's, or a string
+/// leader's past the first car of its lane. (The first car of a lane follows the
+/// cluster leader on another lane.)
+fn behind_in_lane(plan: &PlanEntry) -> bool {
+    plan.role == Role::Follower as u8 || plan.seq > 1
 }
 
 /// `reference` as the radar measures it now: its rear bumper at the radar gap, its
