@@ -438,6 +438,11 @@ fn resequence_at_string_speed(
 ) -> (Vec<Slot>, f64, bool) {
     let mut headway_s = params.headway_s;
     let base: Vec<f64> = seq_cars.iter().map(|c| c.release_s).collect();
+    // Where some car is as slow as a queue, the same cars timed as a queue
+    // discharge behind the leader's approach speed, kept to compare with the
+    // one-speed string the rounds converge to. (Among cruising cars a queue timing
+    // passed one car more on paper, and the string crossed later on more fuel.)
+    let mut as_queue: Option<Vec<Slot>> = None;
     for round in 0..STRING_SPEED_ROUNDS {
         let leader = leader_of(&slots, candidates);
         let Some(li) = candidates.iter().position(|(c, _)| c.id == leader) else {
@@ -479,6 +484,11 @@ fn resequence_at_string_speed(
             // queue does, the lanes and order as sequenced.
             time_discharge(&mut slots, &seq_cars, v_string, window_end_s, params);
             return (slots, params.headway_s, true);
+        }
+        if round == 0 && candidates.iter().any(|(c, _)| is_slow_string(c.v_mps)) {
+            let mut q = slots.clone();
+            time_discharge(&mut q, &seq_cars, v_string, window_end_s, params);
+            as_queue = Some(q);
         }
         // A string that crosses at one speed below the one that keeps the minimum
         // headway with a safe gap is planned with the headway that gap needs.
@@ -526,7 +536,40 @@ fn resequence_at_string_speed(
             break;
         }
     }
+    // A string whose cars are still slow behind a moving leader (a queue starting
+    // up: some car of it below the queue speed) cannot close up at one speed: the rounds push its leader, then every car,
+    // later, and the cut moves them to the next green. Timed as the queue it is, more
+    // of them pass. The one-speed string is kept unless the queue passes more cars
+    // in the green. (A 40-car fleet whose RSU was down from 22 s to 32 s, green from
+    // 30 s: replanned at 36 s with every string crawling behind its leader, the
+    // one-speed plan kept 3 cars in the green, 10 crossed in it; the cars crawling
+    // behind kept their slots in the next green, 33 s later.)
+    if let Some(q) = as_queue
+        && passing_in_green(&q, window_end_s) > passing_in_green(&slots, window_end_s)
+    {
+        return (q, params.headway_s, true);
+    }
     (slots, headway_s, false)
+}
+
+/// How many of `slots` pass before `window_end_s`: in every lane, the cars in
+/// sequence up to the first planned after it (those behind that one wait too,
+/// whatever their slots say: [`time_discharge`] leaves them untimed).
+fn passing_in_green(slots: &[Slot], window_end_s: f64) -> usize {
+    let lanes = slots.iter().map(|s| s.lane + 1).max().unwrap_or(0);
+    (0..lanes)
+        .map(|lane| {
+            let mut seqs: Vec<(usize, f64)> = slots
+                .iter()
+                .filter(|s| s.lane == lane)
+                .map(|s| (s.seq, s.t_arr_s))
+                .collect();
+            seqs.sort_by_key(|e| e.0);
+            seqs.iter()
+                .take_while(|e| e.1 <= window_end_s + GreenWindow::EPS_S)
+                .count()
+        })
+        .sum()
 }
 
 /// Times a cluster that leaves the line as a queue discharge: every lane's first car

@@ -83,6 +83,74 @@ fn a_queue_standing_at_the_line_leaves_as_a_discharge() {
     }
 }
 
+/// A queue starting up behind leaders already moving (the 40-car fleet replanned
+/// 6 s into its green after an RSU outage, speeds as its BSMs gave them): each lane
+/// is led by a car 10 m out at 5.5 m/s, and the cars behind it still crawl at
+/// 0.5-4 m/s, 7.5-9 m apart. Timed as a one-speed string, the string's leader was
+/// pushed back until only its three leaders passed in the 9 s left; timed as the
+/// queue it is, every lane passes its leader and at least two cars behind it,
+/// each no earlier than it can arrive, with t_min between them.
+#[test]
+fn a_queue_starting_up_behind_a_moving_leader_leaves_as_a_discharge() {
+    let speeds = [5.5, 4.0, 2.5, 1.5, 1.0, 0.8, 0.5];
+    let cars: Vec<CarObs> = (0..21)
+        .map(|i| CarObs {
+            id: i + 1,
+            lane: (i % 3) as usize,
+            d0_m: 10.0 + 8.5 * (i / 3) as f64,
+            v_mps: speeds[(i / 3) as usize],
+            a_max_mps2: 2.5,
+            d_max_mps2: 4.5,
+            jerk_max_mps3: 2.0,
+        })
+        .collect();
+    let p = PlanParams {
+        lanes: 3,
+        realistic: true,
+        ..paper_params()
+    };
+    let windows = [GreenWindow {
+        index: 0,
+        start_s: -6.0,
+        end_s: 9.0,
+        yellow_s: 3.0,
+    }];
+    let clusters = plan_clusters(0.0, &cars, &windows, &p);
+    let c = &clusters[0];
+    assert_eq!(c.window.index, 0, "{clusters:?}");
+    assert!(c.discharge, "{c:?}");
+    for lane in 0..3 {
+        let mut lane_slots: Vec<&Slot> = c.slots.iter().filter(|s| s.lane == lane).collect();
+        lane_slots.sort_by_key(|s| s.seq);
+        assert!(lane_slots.len() >= 3, "lane {lane}: {lane_slots:?}");
+        for w in lane_slots.windows(2) {
+            assert!(w[1].t_arr_s >= w[0].t_arr_s + p.headway_s - 1e-9, "{w:?}");
+        }
+        for s in &lane_slots {
+            assert!(s.t_arr_s + 1e-9 >= s.t_e_s, "{s:?}");
+            assert!(s.t_arr_s <= 9.0 + GreenWindow::EPS_S, "{s:?}");
+        }
+    }
+}
+
+/// Among cruising cars the one-speed string stands: the queue timing is only an
+/// alternative where some car of the cluster is as slow as a queue.
+#[test]
+fn cruising_cars_cross_as_a_one_speed_string() {
+    let p = PlanParams {
+        realistic: true,
+        ..paper_params()
+    };
+    let f = Fleet::paper();
+    let clusters = plan_clusters(
+        0.0,
+        &paper_cars(),
+        &f.signal.green_windows_from(0.0, 2),
+        &p,
+    );
+    assert!(clusters.iter().all(|c| !c.discharge), "{clusters:?}");
+}
+
 #[test]
 fn paper_fleet_plans_15_cars_into_the_first_green_at_the_optimum() {
     let f = Fleet::paper();
