@@ -80,7 +80,7 @@ impl CoopPlanner {
                 lane_change_s: fleet.road.lane_change_s,
                 realistic: true,
             },
-            stop_line_m: fleet.road.stop_line_m,
+            stop_line_m: fleet.stop_line_m(),
             registry: {
                 let mut r: Vec<_> = fleet
                     .cars
@@ -326,7 +326,7 @@ mod tests {
                 id: c.id,
                 msg_cnt: 1,
                 lane: c.lane as u8,
-                x_m: fleet.road.stop_line_m - c.distance_m - c.params.antenna_to_front_m,
+                x_m: fleet.stop_line_m() - c.distance_m - c.params.antenna_to_front_m,
                 speed_mps: c.speed_mps,
                 ..Bsm::default()
             })
@@ -337,7 +337,7 @@ mod tests {
     fn plans_once_for_the_paper_fleet_then_rebroadcasts_each_second() {
         let fleet = Fleet::paper();
         let mut p = CoopPlanner::new(&fleet, 0.01);
-        let windows = fleet.signal.green_windows_from(0.0, 3);
+        let windows = fleet.signal().green_windows_from(0.0, 3);
         let bsms = paper_bsms(&fleet);
         let mut out = Vec::new();
         // Heard at 0.01 s: gathered for one BSM period, planned at 0.11 s.
@@ -372,7 +372,7 @@ mod tests {
     fn a_stalled_cluster_is_timed_again_as_a_discharge() {
         let fleet = Fleet::paper();
         let mut p = CoopPlanner::new(&fleet, 0.01);
-        let windows = fleet.signal.green_windows_from(0.0, 3);
+        let windows = fleet.signal().green_windows_from(0.0, 3);
         let mut bsms = paper_bsms(&fleet);
         let mut out = Vec::new();
         p.step(1, 0.01, &bsms, &windows, &mut out);
@@ -384,7 +384,7 @@ mod tests {
         let car1 = &fleet.cars[0];
         bsms[0].k = 2000;
         bsms[0].speed_mps = 0.0;
-        bsms[0].x_m = fleet.road.stop_line_m - 20.0 - car1.params.antenna_to_front_m;
+        bsms[0].x_m = fleet.stop_line_m() - 20.0 - car1.params.antenna_to_front_m;
         p.step(2000, 20.0, &bsms, &windows, &mut out);
         assert!(!out.is_empty(), "sent at once");
         assert!(out.iter().all(|e| e.plan_id == 2), "{out:?}");
@@ -417,7 +417,7 @@ mod tests {
     fn a_newcomer_triggers_a_new_plan() {
         let fleet = Fleet::paper();
         let mut p = CoopPlanner::new(&fleet, 0.01);
-        let windows = fleet.signal.green_windows_from(0.0, 3);
+        let windows = fleet.signal().green_windows_from(0.0, 3);
         let bsms = paper_bsms(&fleet);
         let mut out = Vec::new();
         // Cars heard over the gathering period all go into the first plan.

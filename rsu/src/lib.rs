@@ -5,16 +5,14 @@
 pub mod coop;
 pub mod planner;
 
+use shared::fleet::Intersection;
 use shared::msg::{MovementEvent, SPAT_EVENTS, Spat};
-use shared::signal::SignalPlan;
 
-pub use shared::msg::INTERSECTION_ID;
-
-/// SPaT at time `t_s`: the current phase and the ones after it (J2735 MovementEvent
-/// list), each with its start and min/max end time.
-pub fn spat_at(plan: &SignalPlan, k: u64, t_s: f64, msg_cnt: u32) -> Spat {
+/// SPaT of intersection `at` at time `t_s`: the current phase and the ones after it
+/// (J2735 MovementEvent list), each with its start and min/max end time.
+pub fn spat_at(at: &Intersection, k: u64, t_s: f64, msg_cnt: u32) -> Spat {
     let mut events = [MovementEvent::default(); SPAT_EVENTS];
-    for (slot, (state, start, end)) in events.iter_mut().zip(plan.events_after(t_s)) {
+    for (slot, (state, start, end)) in events.iter_mut().zip(at.signal.events_after(t_s)) {
         *slot = MovementEvent {
             state: state.code(),
             _pad: [0; 7],
@@ -26,7 +24,7 @@ pub fn spat_at(plan: &SignalPlan, k: u64, t_s: f64, msg_cnt: u32) -> Spat {
     Spat {
         k,
         msg_cnt,
-        intersection_id: INTERSECTION_ID,
+        intersection_id: at.id,
         t_s,
         events,
     }
@@ -41,7 +39,8 @@ mod tests {
     #[test]
     fn spat_lists_the_current_phase_then_the_next() {
         let fleet = Fleet::paper();
-        let s = spat_at(&fleet.signal, 0, 10.0, 1);
+        let s = spat_at(fleet.first(), 0, 10.0, 1);
+        assert_eq!(s.intersection_id, shared::msg::INTERSECTION_ID);
         assert_eq!(
             PhaseState::from_code(s.events[0].state),
             Some(PhaseState::Red)

@@ -154,7 +154,7 @@ impl Rsu {
             ports,
             lanes: fleet.road.lanes.len(),
             air: TxMeta {
-                true_x_m: fleet.road.stop_line_m,
+                true_x_m: fleet.first().rsu_x_m,
             },
             fleet,
             radio,
@@ -234,7 +234,7 @@ impl Rsu {
         let k = tick.k;
         if k.is_multiple_of(self.spat_period) {
             self.spat_cnt += 1;
-            let mut spat = rsu::spat_at(&self.fleet.signal, k, tick.t_s, self.spat_cnt);
+            let mut spat = rsu::spat_at(self.fleet.first(), k, tick.t_s, self.spat_cnt);
             if malformed {
                 shared::radio::corrupt_spat(&mut spat, self.spat_cnt);
             }
@@ -242,7 +242,7 @@ impl Rsu {
         }
         if k.is_multiple_of(self.map_period) {
             self.map_cnt += 1;
-            let mut map = self.fleet.map_message(k, self.map_cnt);
+            let mut map = self.fleet.map_message(self.fleet.first(), k, self.map_cnt);
             if malformed {
                 shared::radio::corrupt_map(&mut map, self.map_cnt);
             }
@@ -260,7 +260,7 @@ impl Rsu {
         self.windows.clear();
         self.windows.extend(
             self.fleet
-                .signal
+                .signal()
                 .green_windows_after(tick.t_s)
                 .take(WINDOWS_AHEAD),
         );

@@ -24,6 +24,17 @@ use toml::Spanned;
 use crate::input::{Bound, Checker, InputError, line_column, toml_error};
 use crate::signal::{Phase, PhaseState, SignalPlan};
 
+mod demand;
+mod intersection;
+mod params;
+
+pub use demand::{Arrivals, Flow, MAX_RELEASES, Release, flow_releases};
+use demand::{FlowFile, RawFlow};
+pub use intersection::{Intersection, MAX_INTERSECTION_ID};
+use intersection::{IntersectionFile, RawIntersection};
+use params::RawParams;
+pub use params::VehicleParams;
+
 /// The paper's fleet (Tables I and II), embedded so that a first run needs no file.
 pub const PAPER_FLEET_TOML: &str = include_str!("../../fleets/paper.toml");
 
@@ -37,106 +48,33 @@ pub const PAPER_FLEET_TOML: &str = include_str!("../../fleets/paper.toml");
 #[serde(into = "FleetFile")]
 pub struct Fleet {
     pub road: Road,
-    pub signal: SignalPlan,
+    /// At least one, in the order cars reach them (stop lines increasing).
+    pub intersections: Vec<Intersection>,
     /// `[vehicle_defaults]` of the file on top of [`VehicleParams::default`].
     pub defaults: VehicleParams,
-    /// In file order.
+    /// The cars present at t = 0, in file order.
     pub cars: Vec<Car>,
+    /// Demand that releases cars during the run, in file order.
+    pub flows: Vec<Flow>,
 }
 
-/// The approach to the intersection. Positions along a lane are measured as distance
-/// to the stop line (positive before it), as in the paper's Fig. 9 and 10.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// The road: one axis through every intersection, the same lanes all along it. A
+/// car's position is given as its distance to the first stop line (positive before
+/// it), as in the paper's Fig. 9 and 10.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Road {
     /// Lane names, parallel lanes of one approach (the paper's lanes `a` and `b`).
     pub lanes: Vec<String>,
     /// `v_lim` (Table I), m/s.
     pub speed_limit_mps: f64,
-    /// Position of the stop line on the road axis, m.
-    pub stop_line_m: f64,
-    /// A trip ends when the front bumper is this far past the stop line, m.
+    /// A trip ends when the front bumper is this far past the last stop line, m.
     pub exit_distance_m: f64,
     /// Lateral distance between lane centres, m.
     pub lane_width_m: f64,
     /// Duration of one lane change, s.
     pub lane_change_s: f64,
-}
-
-/// Parameters of one vehicle. All cars of the paper are identical (Section IV), so a
-/// fleet has one set of defaults and cars override single keys where they differ.
-///
-/// [`Default`] gives the paper's values (Table I) and, where the paper gives none, ours,
-/// as documented per field.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct VehicleParams {
-    /// `l_f`, GPS antenna to front bumper, m (Table I: 3).
-    pub antenna_to_front_m: f64,
-    /// `l_r`, GPS antenna to rear bumper, m (Table I: 2).
-    pub antenna_to_rear_m: f64,
-    /// `a_max`, maximum acceleration, m/s^2 (Table I: 3.5).
-    pub a_max_mps2: f64,
-    /// `d_max`, maximum deceleration as a positive magnitude, m/s^2 (Table I: -3.5).
-    pub d_max_mps2: f64,
-    /// Maximum jerk, m/s^3. Not in the paper; 2.0 is our choice for comfortable
-    /// profiles.
-    pub jerk_max_mps3: f64,
-    /// Desired time headway `t_h` for Ego-EAD, s (Table I: 2).
-    pub headway_ego_s: f64,
-    /// Desired time headway `t_h` for Coop-EAD, s (Table I: 1).
-    pub headway_coop_s: f64,
-    /// `b_i`, braking factor, dimensionless (Table I: 1).
-    pub braking_factor: f64,
-    /// `d_safe`, minimum inter-vehicle gap, m (Table I: 2).
-    pub d_safe_m: f64,
-    /// Actuator delay, s. Table I's `tau` = 60 ms is actuator plus communication delay;
-    /// the default channel latency is one 10 ms plant step, so the actuator gets 50 ms.
-    pub actuator_delay_s: f64,
-    /// `m`, vehicle mass, kg (ours: 1500, a mid-size passenger car).
-    pub mass_kg: f64,
-    /// `c_v` of Eq. 19, aerodynamic drag coefficient, N/(m/s)^2
-    /// (ours: 0.5 * 1.2 kg/m^3 * Cd 0.30 * 2.2 m^2 = 0.396).
-    pub drag_coeff_n_per_mps2: f64,
-    /// `c_p` of Eq. 19, force linear in speed, N/(m/s) (ours: 0).
-    pub linear_coeff_n_per_mps: f64,
-    /// `d_m` of Eq. 19, mechanical drag, N (ours: rolling resistance
-    /// 1500 kg * 9.81 m/s^2 * 0.010 = 147.15).
-    pub mechanical_drag_n: f64,
-    /// `R` of Eq. 19-21, effective ratio from brake torque to wheel force, 1/m
-    /// (ours: 1 / 0.30 m wheel radius, 3.33).
-    pub gear_ratio_per_m: f64,
-    /// Emission model class for the emissions estimate (ours: `PC_petrol_Euro-4`; the
-    /// paper uses MOVES, which we do not have).
-    pub emission_class: String,
-}
-
-impl Default for VehicleParams {
-    fn default() -> Self {
-        VehicleParams {
-            antenna_to_front_m: 3.0,
-            antenna_to_rear_m: 2.0,
-            a_max_mps2: 3.5,
-            d_max_mps2: 3.5,
-            jerk_max_mps3: 2.0,
-            headway_ego_s: 2.0,
-            headway_coop_s: 1.0,
-            braking_factor: 1.0,
-            d_safe_m: 2.0,
-            actuator_delay_s: 0.05,
-            mass_kg: 1500.0,
-            drag_coeff_n_per_mps2: 0.396,
-            linear_coeff_n_per_mps: 0.0,
-            mechanical_drag_n: 147.15,
-            gear_ratio_per_m: 3.33,
-            emission_class: "PC_petrol_Euro-4".to_string(),
-        }
-    }
-}
-
-impl VehicleParams {
-    /// Bumper to bumper, m: `l_f + l_r`.
-    pub fn length_m(&self) -> f64 {
-        self.antenna_to_front_m + self.antenna_to_rear_m
-    }
+    /// Where the cars of flows enter: this far before the first stop line, m.
+    pub entry_distance_m: Option<f64>,
 }
 
 /// One car at t = 0 (a row of Table II).
@@ -154,20 +92,58 @@ pub struct Car {
 }
 
 impl Fleet {
-    /// The MAP message of the fleet's intersection (the RSU broadcasts it; a car
-    /// carries the same on board).
-    pub fn map_message(&self, k: u64, msg_cnt: u32) -> crate::msg::Map {
+    /// The first intersection cars reach (the only one of the paper's scenario).
+    pub fn first(&self) -> &Intersection {
+        &self.intersections[0]
+    }
+
+    /// The first intersection's signal plan.
+    pub fn signal(&self) -> &SignalPlan {
+        &self.first().signal
+    }
+
+    /// The first intersection's stop line on the road axis, m.
+    pub fn stop_line_m(&self) -> f64 {
+        self.first().stop_line_m
+    }
+
+    /// The MAP message of one intersection (its RSU broadcasts it; a car carries the
+    /// same on board).
+    pub fn map_message(&self, at: &Intersection, k: u64, msg_cnt: u32) -> crate::msg::Map {
         crate::msg::Map {
             k,
             msg_cnt,
-            intersection_id: crate::msg::INTERSECTION_ID,
-            stop_line_m: self.road.stop_line_m,
+            intersection_id: at.id,
+            stop_line_m: at.stop_line_m,
             lane_count: self.road.lanes.len() as u32,
             _pad: 0,
             lane_width_m: self.road.lane_width_m,
             speed_limit_mps: self.road.speed_limit_mps,
-            rsu_x_m: self.road.stop_line_m,
+            rsu_x_m: at.rsu_x_m,
         }
+    }
+
+    /// Every car of the scenario for the run's `seed`: the `[[car]]` list at t = 0,
+    /// then every flow's cars ([`flow_releases`], ids after the largest car id), in
+    /// order of entry.
+    pub fn releases(&self, seed: u64) -> Vec<Release> {
+        let mut out: Vec<Release> = self
+            .cars
+            .iter()
+            .map(|c| Release {
+                id: c.id,
+                t_s: 0.0,
+                wanted_s: 0.0,
+                lane: c.lane,
+                speed_mps: c.speed_mps,
+                distance_m: c.distance_m,
+                params: c.params.clone(),
+                flow: None,
+            })
+            .collect();
+        let first_id = self.cars.iter().map(|c| c.id + 1).max().unwrap_or(1);
+        out.extend(flow_releases(&self.flows, &self.road, seed, first_id));
+        out
     }
 
     /// Parses and validates a fleet file's text. `file` names the file in messages.
@@ -219,11 +195,16 @@ pub type FleetError = InputError;
 #[serde(deny_unknown_fields)]
 struct RawFleet {
     road: RawRoad,
-    signal: RawSignal,
+    #[serde(default)]
+    signal: Option<RawSignal>,
+    #[serde(default)]
+    intersection: Option<Spanned<Vec<Spanned<RawIntersection>>>>,
     #[serde(default)]
     vehicle_defaults: Option<RawParams>,
     #[serde(default)]
     car: Option<Spanned<Vec<Spanned<RawCar>>>>,
+    #[serde(default)]
+    flow: Option<Vec<Spanned<RawFlow>>>,
 }
 
 #[derive(Deserialize)]
@@ -231,10 +212,13 @@ struct RawFleet {
 struct RawRoad {
     lanes: Spanned<Vec<Spanned<String>>>,
     speed_limit_mps: Spanned<f64>,
-    stop_line_m: Spanned<f64>,
+    #[serde(default)]
+    stop_line_m: Option<Spanned<f64>>,
     exit_distance_m: Spanned<f64>,
     lane_width_m: Spanned<f64>,
     lane_change_s: Spanned<f64>,
+    #[serde(default)]
+    entry_distance_m: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -263,143 +247,36 @@ struct RawCar {
     overrides: Option<RawParams>,
 }
 
-/// `[vehicle_defaults]` and a car's `overrides`: any subset of [`VehicleParams`]. Also
-/// written out as a car's `overrides` (spans are then empty and unused).
-#[derive(Debug, Default, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-struct RawParams {
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    antenna_to_front_m: Option<Spanned<f64>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    antenna_to_rear_m: Option<Spanned<f64>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    a_max_mps2: Option<Spanned<f64>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    d_max_mps2: Option<Spanned<f64>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    jerk_max_mps3: Option<Spanned<f64>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    headway_ego_s: Option<Spanned<f64>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    headway_coop_s: Option<Spanned<f64>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    braking_factor: Option<Spanned<f64>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    d_safe_m: Option<Spanned<f64>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    actuator_delay_s: Option<Spanned<f64>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    mass_kg: Option<Spanned<f64>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    drag_coeff_n_per_mps2: Option<Spanned<f64>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    linear_coeff_n_per_mps: Option<Spanned<f64>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    mechanical_drag_n: Option<Spanned<f64>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    gear_ratio_per_m: Option<Spanned<f64>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    emission_class: Option<Spanned<String>>,
-}
-
-impl RawParams {
-    /// The numeric keys present, each with the bound it must respect.
-    fn numbers(&self) -> Vec<(&'static str, &Spanned<f64>, Bound)> {
-        use Bound::{NonNegative, Positive};
-        let all = [
-            ("antenna_to_front_m", &self.antenna_to_front_m, Positive),
-            ("antenna_to_rear_m", &self.antenna_to_rear_m, Positive),
-            ("a_max_mps2", &self.a_max_mps2, Positive),
-            ("d_max_mps2", &self.d_max_mps2, Positive),
-            ("jerk_max_mps3", &self.jerk_max_mps3, Positive),
-            ("headway_ego_s", &self.headway_ego_s, Positive),
-            ("headway_coop_s", &self.headway_coop_s, Positive),
-            ("braking_factor", &self.braking_factor, Positive),
-            ("d_safe_m", &self.d_safe_m, NonNegative),
-            ("actuator_delay_s", &self.actuator_delay_s, NonNegative),
-            ("mass_kg", &self.mass_kg, Positive),
-            (
-                "drag_coeff_n_per_mps2",
-                &self.drag_coeff_n_per_mps2,
-                NonNegative,
-            ),
-            (
-                "linear_coeff_n_per_mps",
-                &self.linear_coeff_n_per_mps,
-                NonNegative,
-            ),
-            ("mechanical_drag_n", &self.mechanical_drag_n, NonNegative),
-            ("gear_ratio_per_m", &self.gear_ratio_per_m, Positive),
-        ];
-        all.into_iter()
-            .filter_map(|(name, value, bound)| value.as_ref().map(|v| (name, v, bound)))
-            .collect()
-    }
-
-    /// `base` with every key present here replaced.
-    fn apply_to(&self, base: &VehicleParams) -> VehicleParams {
-        fn set<T: Clone>(target: &mut T, value: &Option<Spanned<T>>) {
-            if let Some(value) = value {
-                *target = value.get_ref().clone();
-            }
-        }
-        let mut p = base.clone();
-        set(&mut p.antenna_to_front_m, &self.antenna_to_front_m);
-        set(&mut p.antenna_to_rear_m, &self.antenna_to_rear_m);
-        set(&mut p.a_max_mps2, &self.a_max_mps2);
-        set(&mut p.d_max_mps2, &self.d_max_mps2);
-        set(&mut p.jerk_max_mps3, &self.jerk_max_mps3);
-        set(&mut p.headway_ego_s, &self.headway_ego_s);
-        set(&mut p.headway_coop_s, &self.headway_coop_s);
-        set(&mut p.braking_factor, &self.braking_factor);
-        set(&mut p.d_safe_m, &self.d_safe_m);
-        set(&mut p.actuator_delay_s, &self.actuator_delay_s);
-        set(&mut p.mass_kg, &self.mass_kg);
-        set(&mut p.drag_coeff_n_per_mps2, &self.drag_coeff_n_per_mps2);
-        set(&mut p.linear_coeff_n_per_mps, &self.linear_coeff_n_per_mps);
-        set(&mut p.mechanical_drag_n, &self.mechanical_drag_n);
-        set(&mut p.gear_ratio_per_m, &self.gear_ratio_per_m);
-        set(&mut p.emission_class, &self.emission_class);
-        p
-    }
-
-    /// The keys in which `params` differs from `base`: what a car's `overrides` must
-    /// hold so that `diff(base, p).apply_to(base) == p`.
-    fn diff(base: &VehicleParams, params: &VehicleParams) -> RawParams {
-        fn changed<T: PartialEq + Clone>(base: &T, value: &T) -> Option<Spanned<T>> {
-            (base != value).then(|| Spanned::new(0..0, value.clone()))
-        }
-        let (b, p) = (base, params);
-        RawParams {
-            antenna_to_front_m: changed(&b.antenna_to_front_m, &p.antenna_to_front_m),
-            antenna_to_rear_m: changed(&b.antenna_to_rear_m, &p.antenna_to_rear_m),
-            a_max_mps2: changed(&b.a_max_mps2, &p.a_max_mps2),
-            d_max_mps2: changed(&b.d_max_mps2, &p.d_max_mps2),
-            jerk_max_mps3: changed(&b.jerk_max_mps3, &p.jerk_max_mps3),
-            headway_ego_s: changed(&b.headway_ego_s, &p.headway_ego_s),
-            headway_coop_s: changed(&b.headway_coop_s, &p.headway_coop_s),
-            braking_factor: changed(&b.braking_factor, &p.braking_factor),
-            d_safe_m: changed(&b.d_safe_m, &p.d_safe_m),
-            actuator_delay_s: changed(&b.actuator_delay_s, &p.actuator_delay_s),
-            mass_kg: changed(&b.mass_kg, &p.mass_kg),
-            drag_coeff_n_per_mps2: changed(&b.drag_coeff_n_per_mps2, &p.drag_coeff_n_per_mps2),
-            linear_coeff_n_per_mps: changed(&b.linear_coeff_n_per_mps, &p.linear_coeff_n_per_mps),
-            mechanical_drag_n: changed(&b.mechanical_drag_n, &p.mechanical_drag_n),
-            gear_ratio_per_m: changed(&b.gear_ratio_per_m, &p.gear_ratio_per_m),
-            emission_class: changed(&b.emission_class, &p.emission_class),
-        }
-    }
-}
-
 // ---------------------------------------------------------------------------------
 // Writing a fleet back: the same schema as the input.
 
+/// Field order is the file's: a fleet of one intersection writes exactly what it did
+/// before arterials (the recordings' `fleet_toml` and their golden hashes).
 #[derive(Serialize)]
 struct FleetFile {
-    road: Road,
-    signal: SignalPlan,
+    road: RoadFile,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    signal: Option<SignalPlan>,
     vehicle_defaults: VehicleParams,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    intersection: Vec<IntersectionFile>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
     car: Vec<CarFile>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    flow: Vec<FlowFile>,
+}
+
+#[derive(Serialize)]
+struct RoadFile {
+    lanes: Vec<String>,
+    speed_limit_mps: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    stop_line_m: Option<f64>,
+    exit_distance_m: f64,
+    lane_width_m: f64,
+    lane_change_s: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    entry_distance_m: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -414,6 +291,11 @@ struct CarFile {
 
 impl From<Fleet> for FleetFile {
     fn from(fleet: Fleet) -> Self {
+        let flow = fleet
+            .flows
+            .iter()
+            .map(|f| FlowFile::new(f, &fleet.road, &fleet.defaults))
+            .collect();
         let car = fleet
             .cars
             .into_iter()
@@ -435,11 +317,30 @@ impl From<Fleet> for FleetFile {
                 }
             })
             .collect();
+        let single = fleet.intersections.len() == 1 && fleet.intersections[0].is_single_form();
+        let (stop_line_m, signal, intersection) = if single {
+            let i = fleet.intersections.into_iter().next().expect("one");
+            (Some(i.stop_line_m), Some(i.signal), Vec::new())
+        } else {
+            let all = fleet.intersections.into_iter().map(Into::into).collect();
+            (None, None, all)
+        };
+        let r = fleet.road;
         FleetFile {
-            road: fleet.road,
-            signal: fleet.signal,
+            road: RoadFile {
+                lanes: r.lanes,
+                speed_limit_mps: r.speed_limit_mps,
+                stop_line_m,
+                exit_distance_m: r.exit_distance_m,
+                lane_width_m: r.lane_width_m,
+                lane_change_s: r.lane_change_s,
+                entry_distance_m: r.entry_distance_m,
+            },
+            signal,
             vehicle_defaults: fleet.defaults,
+            intersection,
             car,
+            flow,
         }
     }
 }
@@ -448,40 +349,24 @@ impl From<Fleet> for FleetFile {
 // Semantic checks.
 
 impl Checker<'_> {
-    fn params(&mut self, prefix: &str, raw: &RawParams) -> bool {
-        let mut ok = true;
-        for (name, value, bound) in raw.numbers() {
-            ok &= self.check(&format!("{prefix}.{name}"), value, bound);
-        }
-        if let Some(class) = &raw.emission_class
-            && let Err(e) = crate::emissions::EmissionClass::by_name(class.get_ref().trim())
-        {
-            let key = format!("{prefix}.emission_class");
-            let message = if class.get_ref().trim().is_empty() {
-                "must name an emission class, e.g. \"PC_petrol_Euro-4\"".to_string()
-            } else {
-                e.to_string()
-            };
-            self.fail(Some(class.span()), &key, message);
-            ok = false;
-        }
-        ok
-    }
-
     fn fleet(&mut self, raw: RawFleet) -> Fleet {
         let road = self.road(&raw.road);
-        let signal = self.signal(&raw.signal);
+        let intersections = self.intersections(&raw);
         let base = VehicleParams::default();
         let (defaults, defaults_ok) = match &raw.vehicle_defaults {
             Some(d) => (d.apply_to(&base), self.params("vehicle_defaults", d)),
             None => (base, true),
         };
-        let cars = self.cars(&raw, &road, &defaults, defaults_ok);
+        let raw_flows = raw.flow.as_deref().unwrap_or(&[]);
+        let cars = self.cars(&raw, &road, &defaults, defaults_ok, !raw_flows.is_empty());
+        let entry = raw.road.entry_distance_m.as_ref();
+        let flows = self.flows(raw_flows, &road, entry, &defaults, cars.len());
         Fleet {
             road,
-            signal,
+            intersections,
             defaults,
             cars,
+            flows,
         }
     }
 
@@ -512,7 +397,6 @@ impl Checker<'_> {
             &raw.speed_limit_mps,
             Bound::Positive,
         );
-        self.check("road.stop_line_m", &raw.stop_line_m, Bound::Any);
         self.check(
             "road.exit_distance_m",
             &raw.exit_distance_m,
@@ -520,20 +404,26 @@ impl Checker<'_> {
         );
         self.check("road.lane_width_m", &raw.lane_width_m, Bound::Positive);
         self.check("road.lane_change_s", &raw.lane_change_s, Bound::Positive);
+        let entry_distance_m = self.opt_number(
+            "road.entry_distance_m",
+            &raw.entry_distance_m,
+            Bound::Positive,
+        );
         Road {
             lanes: lanes.iter().map(|l| l.get_ref().clone()).collect(),
             speed_limit_mps: *raw.speed_limit_mps.get_ref(),
-            stop_line_m: *raw.stop_line_m.get_ref(),
             exit_distance_m: *raw.exit_distance_m.get_ref(),
             lane_width_m: *raw.lane_width_m.get_ref(),
             lane_change_s: *raw.lane_change_s.get_ref(),
+            entry_distance_m,
         }
     }
 
-    fn signal(&mut self, raw: &RawSignal) -> SignalPlan {
+    /// A signal plan; `prefix` is its key (`signal`, `intersection[1].signal`).
+    fn signal(&mut self, prefix: &str, raw: &RawSignal) -> SignalPlan {
         let offset_s = match &raw.offset_s {
             Some(offset) => {
-                self.check("signal.offset_s", offset, Bound::Any);
+                self.check(&format!("{prefix}.offset_s"), offset, Bound::Any);
                 *offset.get_ref()
             }
             None => 0.0,
@@ -545,19 +435,19 @@ impl Checker<'_> {
                            { state = \"green\", duration_s = 8.0 }]";
             self.fail(
                 Some(raw.phases.span()),
-                "signal.phases",
+                &format!("{prefix}.phases"),
                 message.to_string(),
             );
         } else if !phases.iter().any(|p| p.state == PhaseState::Green) {
             let message = "no green phase: no vehicle could ever pass the stop line";
             self.fail(
                 Some(raw.phases.span()),
-                "signal.phases",
+                &format!("{prefix}.phases"),
                 message.to_string(),
             );
         }
         for (i, phase) in phases.iter().enumerate() {
-            let key = format!("signal.phases[{i}].duration_s");
+            let key = format!("{prefix}.phases[{i}].duration_s");
             self.check(&key, &phase.duration_s, Bound::Positive);
         }
         SignalPlan {
@@ -578,11 +468,12 @@ impl Checker<'_> {
         road: &Road,
         defaults: &VehicleParams,
         defaults_ok: bool,
+        has_flows: bool,
     ) -> Vec<Car> {
         let raw_cars = raw.car.as_ref().map_or(&[][..], |c| c.get_ref().as_slice());
-        if raw_cars.is_empty() {
-            let message =
-                "no cars: add at least one [[car]] table with id, lane, speed_mps and distance_m";
+        if raw_cars.is_empty() && !has_flows {
+            let message = "no cars: add at least one [[car]] table with id, lane, speed_mps \
+                           and distance_m, or a [[flow]]";
             self.fail(
                 raw.car.as_ref().map(|c| c.span()),
                 "car",

@@ -165,7 +165,7 @@ fn the_fleet_parser_survives_mutated_fleets() {
         |text| match Fleet::from_toml_str(text, "fuzz.toml") {
             Ok(f) => {
                 let finite = f.road.speed_limit_mps.is_finite()
-                    && f.road.stop_line_m.is_finite()
+                    && f.stop_line_m().is_finite()
                     && f.cars
                         .iter()
                         .all(|c| c.speed_mps.is_finite() && c.distance_m.is_finite());

@@ -61,6 +61,53 @@ fn invalid_fleet_is_exit_2_with_file_line_and_key() {
     assert!(err.contains(&at_key) || err.contains(&at_car), "{err}");
 }
 
+/// A two-signal arterial with demand (the format of issue 15).
+const ARTERIAL: &str = "[road]\nlanes = [\"a\", \"b\"]\nspeed_limit_mps = 13.89\n\
+    exit_distance_m = 100.0\nlane_width_m = 3.5\nlane_change_s = 3.0\n\
+    entry_distance_m = 300.0\n\n\
+    [[intersection]]\nid = 1\nstop_line_m = 0.0\n[intersection.signal]\n\
+    phases = [{ state = \"red\", duration_s = 30.0 }, { state = \"green\", duration_s = 27.0 }]\n\n\
+    [[intersection]]\nid = 2\nstop_line_m = 250.0\n[intersection.signal]\noffset_s = 18.0\n\
+    phases = [{ state = \"red\", duration_s = 30.0 }, { state = \"green\", duration_s = 27.0 }]\n\n\
+    [[flow]]\nvehicles_per_hour = 700.0\nto_s = 600.0\nspeed_min_mps = 11.0\nspeed_max_mps = 13.89\n";
+
+#[test]
+fn an_invalid_arterial_is_exit_2_with_file_line_and_key() {
+    let bad = ARTERIAL.replacen("stop_line_m = 250.0", "stop_line_m = -10.0", 1);
+    let (out, file) = run_fleet(&bad);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    let line = bad
+        .lines()
+        .position(|l| l == "stop_line_m = -10.0")
+        .unwrap()
+        + 1;
+    assert!(err.contains(&format!("{file}:{line}:")), "{err}");
+    assert!(err.contains("intersection[1].stop_line_m"), "{err}");
+    let bad = ARTERIAL.replacen("vehicles_per_hour = 700.0", "vehicles_per_hour = 9000.0", 1);
+    let (out, file) = run_fleet(&bad);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&file) && err.contains("flow[0].vehicles_per_hour"),
+        "{err}"
+    );
+}
+
+/// The format lands before the launcher runs it: a valid arterial is refused as
+/// what this plant cannot run yet, exit 2, nothing recorded, never run as one
+/// intersection.
+#[test]
+fn a_valid_arterial_is_refused_until_the_plant_runs_arterials() {
+    let (out, file) = run_fleet(ARTERIAL);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&file) && err.contains("2 intersections"),
+        "{err}"
+    );
+}
+
 #[test]
 fn unknown_key_and_syntax_error_are_exit_2() {
     for text in [

@@ -97,7 +97,7 @@ fn trip_bound_s(fleet: &Fleet, i: usize) -> f64 {
     };
     let lanes = fleet.road.lanes.len();
     let ahead = closer(true).max(closer(false).div_ceil(lanes));
-    let cycle = fleet.signal.cycle_s();
+    let cycle = fleet.signal().cycle_s();
     c.distance_m / c.speed_mps.max(1.0) + (ahead as f64 + 2.0) * cycle
 }
 

@@ -65,7 +65,7 @@ pub struct OnboardMap {
 impl OnboardMap {
     pub fn of_fleet(f: &Fleet) -> Self {
         let yellow_s = f
-            .signal
+            .signal()
             .phases
             .iter()
             .filter(|p| p.state == PhaseState::Yellow)
@@ -73,7 +73,7 @@ impl OnboardMap {
             .reduce(f64::min)
             .unwrap_or(0.0);
         Self {
-            stop_line_m: f.road.stop_line_m,
+            stop_line_m: f.stop_line_m(),
             speed_limit_mps: f.road.speed_limit_mps,
             yellow_s,
         }

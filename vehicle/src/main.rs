@@ -208,7 +208,7 @@ impl Obu {
                 map: HoldBuffer::with_capacity(held + 8),
                 plan: HoldBuffer::with_capacity(4 * held),
             },
-            inbox: Inbox::with_onboard_map(n, fleet.map_message(0, 0)),
+            inbox: Inbox::with_onboard_map(n, fleet.map_message(fleet.first(), 0, 0)),
             controller,
             envelope: Envelope::new(OnboardMap::of_fleet(fleet), car.params.clone(), args.step),
             msg_cnt: 0,

@@ -1,7 +1,7 @@
 //! `plant fleet gen`: generated fleets for tests and experiments beyond the paper's.
 //! Deterministic in the seed: same arguments, same file.
 
-use shared::fleet::{Car, Fleet, Road};
+use shared::fleet::{Car, Fleet, Intersection, Road};
 use shared::rng::SplitMix64;
 use shared::signal::{Phase, PhaseState, SignalPlan};
 
@@ -71,25 +71,29 @@ pub fn generate(opts: &GenOptions) -> Result<Fleet, String> {
             lanes,
             ..base.road.clone()
         },
-        signal: SignalPlan {
-            offset_s: 0.0,
-            phases: vec![
-                Phase {
-                    state: PhaseState::Red,
-                    duration_s: opts.red_s,
-                },
-                Phase {
-                    state: PhaseState::Green,
-                    duration_s: opts.green_s,
-                },
-                Phase {
-                    state: PhaseState::Yellow,
-                    duration_s: opts.yellow_s,
-                },
-            ],
-        },
+        intersections: vec![Intersection {
+            signal: SignalPlan {
+                offset_s: 0.0,
+                phases: vec![
+                    Phase {
+                        state: PhaseState::Red,
+                        duration_s: opts.red_s,
+                    },
+                    Phase {
+                        state: PhaseState::Green,
+                        duration_s: opts.green_s,
+                    },
+                    Phase {
+                        state: PhaseState::Yellow,
+                        duration_s: opts.yellow_s,
+                    },
+                ],
+            },
+            ..base.first().clone()
+        }],
         defaults: base.defaults.clone(),
         cars,
+        flows: Vec::new(),
     })
 }
 

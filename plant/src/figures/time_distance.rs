@@ -55,7 +55,7 @@ pub fn time_distance(recording: &Path, stem: &Path, title: &str) -> Result<(Path
         let (time_s, x) = (v.t_s, v.x_front_m);
         // A car that changed lanes is drawn in the lane it crossed in.
         t.lane = usize::from(v.lane);
-        t.points.push((time_s, fleet.road.stop_line_m - x));
+        t.points.push((time_s, fleet.stop_line_m() - x));
         end_s = end_s.max(time_s);
         Ok(true)
     })?;
@@ -63,7 +63,7 @@ pub fn time_distance(recording: &Path, stem: &Path, title: &str) -> Result<(Path
         eprintln!("{w}");
     }
     let signal: Vec<SignalBand> = fleet
-        .signal
+        .signal()
         .events_from(0.0, 64)
         .into_iter()
         .take_while(|(_, start, _)| *start < end_s)

@@ -167,7 +167,7 @@ fn export_streaming(recording: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
 
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let lanes = &fleet.road.lanes;
-    let stop_line_m = fleet.road.stop_line_m;
+    let stop_line_m = fleet.stop_line_m();
     let (index, mut cars) = open_car_files(&fleet, dir)?;
 
     crate::recording::reader::for_each(recording, |item| {
@@ -464,7 +464,7 @@ mod tests {
                 speed_mps: 10.0 + 0.1 * k as f64,
                 accel_mps2: accel,
             };
-            let line = format_row(&s, lane, fleet.road.stop_line_m, None);
+            let line = format_row(&s, lane, fleet.stop_line_m(), None);
             format!("{}{mode}\n", line.trim_end())
         };
         let want1: String = [

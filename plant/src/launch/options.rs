@@ -76,6 +76,9 @@ impl Scenario {
             ),
             None => Self::paper(),
         };
+        if let Some(p) = fleet {
+            check_runnable(&s.fleet, &p.display().to_string())?;
+        }
         if let Some(p) = faults {
             let plan = FaultPlan::from_file(p)?;
             let ids: Vec<u32> = s.fleet.cars.iter().map(|c| c.id).collect();
@@ -85,6 +88,38 @@ impl Scenario {
         }
         Ok(s)
     }
+}
+
+/// What of a valid fleet file this plant cannot run yet: arterials land in steps
+/// (issue 15). The format comes first, so that files can be written and checked
+/// now; a run of what the launcher cannot do yet is refused as bad input rather than
+/// run as something else.
+pub fn check_runnable(fleet: &Fleet, file: &str) -> Result<(), InputError> {
+    let refuse = |key: &str, what: String| InputError {
+        file: file.to_string(),
+        line: None,
+        column: None,
+        key: Some(key.to_string()),
+        message: format!(
+            "{what}: this plant runs one intersection, its RSU without a range of its \
+             own, with every car present at t = 0 (arterials are coming in steps)"
+        ),
+    };
+    if fleet.intersections.len() > 1 {
+        let n = fleet.intersections.len();
+        return Err(refuse("intersection", format!("{n} intersections")));
+    }
+    if fleet.first().rsu_range_m.is_some() {
+        return Err(refuse("intersection[0].rsu_range_m", "an RSU range".into()));
+    }
+    if !fleet.flows.is_empty() {
+        let n = fleet.flows.len();
+        return Err(refuse(
+            "flow",
+            format!("{n} flow(s) releasing cars during the run"),
+        ));
+    }
+    Ok(())
 }
 
 /// The plant step must divide the 0.1 s BSM/SPaT period (everyone sends on the same

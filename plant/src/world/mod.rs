@@ -165,7 +165,7 @@ impl World {
                     lane: c.lane,
                     from_lane: c.lane,
                     lane_change_left_s: 0.0,
-                    x_front_m: fleet.road.stop_line_m - c.distance_m,
+                    x_front_m: fleet.stop_line_m() - c.distance_m,
                     speed_mps: c.speed_mps,
                     accel_mps2: 0.0,
                     delay_line: vec![0.0; delay_ticks.max(1)],
@@ -180,8 +180,8 @@ impl World {
         let lanes = fleet.road.lanes.len();
         Self {
             cars,
-            signal: fleet.signal.clone(),
-            stop_line_m: fleet.road.stop_line_m,
+            signal: fleet.signal().clone(),
+            stop_line_m: fleet.stop_line_m(),
             exit_m: fleet.road.exit_distance_m,
             lane_change_s: fleet.road.lane_change_s,
             lanes,

@@ -145,7 +145,7 @@ fn cruising_cars_cross_as_a_one_speed_string() {
     let clusters = plan_clusters(
         0.0,
         &paper_cars(),
-        &f.signal.green_windows_from(0.0, 2),
+        &f.signal().green_windows_from(0.0, 2),
         &p,
     );
     assert!(clusters.iter().all(|c| !c.discharge), "{clusters:?}");
@@ -154,7 +154,7 @@ fn cruising_cars_cross_as_a_one_speed_string() {
 #[test]
 fn paper_fleet_plans_15_cars_into_the_first_green_at_the_optimum() {
     let f = Fleet::paper();
-    let windows = f.signal.green_windows_from(0.0, 3);
+    let windows = f.signal().green_windows_from(0.0, 3);
     let clusters = plan_clusters(0.0, &paper_cars(), &windows, &paper_params());
     assert_eq!(clusters.len(), 2);
     let c1 = &clusters[0];

@@ -135,7 +135,7 @@ fn paper_fleet_is_tables_i_and_ii() {
     assert_eq!((p.braking_factor, p.d_safe_m), (1.0, 2.0));
     assert!(fleet.cars.iter().all(|c| c.params == *p));
 
-    let w = fleet.signal.green_windows_from(0.0, 2);
+    let w = fleet.signal().green_windows_from(0.0, 2);
     assert_eq!((w[0].start_s, w[0].end_s), (27.0, 35.0));
     assert_eq!((w[1].start_s, w[1].end_s), (64.0, 72.0));
     assert_eq!(w[0].yellow_s, 2.0);
@@ -202,7 +202,7 @@ fn round_trip_through_toml() {
     }
     fleet.cars[4].params.mass_kg = 1234.5;
     fleet.cars[4].params.emission_class = "PC_diesel_Euro-6ab".to_string();
-    fleet.signal.offset_s = -3.25;
+    fleet.intersections[0].signal.offset_s = -3.25;
     let text = toml::to_string(&fleet).expect("serialises");
     assert_eq!(text.matches("[car.overrides]").count(), 1, "{text}");
     assert_eq!(
