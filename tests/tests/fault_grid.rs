@@ -3,6 +3,10 @@
 //! no red-light violation, no gap below d_safe, every trip finished, and every car
 //! across the line by the bound [`trip_bound_s`] derives.
 //!
+//! Point 6 as well: where both policies run, Coop-EAD gets at least as many cars
+//! through the first green as Ego-EAD under every fault but those [`MayTrail`] names
+//! with the reason.
+//!
 //! Sized for CI (about 50 runs). `V2X_FAULT_GRID_SEEDS=K` runs every cell for seeds
 //! 0..K instead of seed 0 alone (the long version in BENCHMARKS.md).
 
@@ -152,17 +156,34 @@ fn run_cell(fleet_path: &Path, plan: &Path, policy: &str, seed: u64, out: &Path)
     }
 }
 
+/// Where degraded Coop-EAD may get fewer cars through the first green than Ego-EAD
+/// under the same fault (issue 14, point 6), and why. Everywhere else the grid holds
+/// it to at least Ego-EAD's count.
+struct MayTrail(&'static [(&'static str, &'static str)]);
+
+/// Bursts of loss: each burst costs the cars their plan's references for seconds,
+/// the RSU replans as they slip, and strings re-form at every plan (gen40 iid-90,
+/// seed 0: 25 plans before 30 s). Ego-EAD's cars, planned by nobody, lose nothing.
+const CHURN: &str = "plan churn under heavy or bursty loss";
+/// A 50 m range gives a car its plan 3-4 s before the line, and every car entering
+/// range replans the whole approach: the strings never settle.
+const LATE_PLANS: &str = "plans heard only in the last 50 m";
+
 /// Every plan of `plans` on `fleet` under `policies`, for every seed; panics naming
-/// every unsafe run. Prints the cars through the first green per plan and policy
-/// (summed over the seeds): degraded Coop-EAD against Ego-EAD under the same fault.
-fn grid(fleet: &Path, plans: &[&str], policies: &[&str]) {
+/// every unsafe run, and, where both policies run, every plan under which Coop-EAD
+/// got fewer cars through the first green than Ego-EAD (summed over the seeds)
+/// unless `may_trail` names it. Prints the cars through the first green per plan
+/// and policy.
+fn grid(fleet: &Path, plans: &[&str], policies: &[&str], may_trail: &MayTrail) {
     let dir = tempfile::tempdir().unwrap();
     let files = write_plans(dir.path());
     let mut unsafe_runs = Vec::new();
     let mut runs = 0;
     let mut table = String::new();
+    let mut trailing = Vec::new();
     for (name, plan) in files.iter().filter(|(n, _)| plans.contains(n)) {
         table.push_str(&format!("  {name:<18}"));
+        let mut sums = Vec::new();
         for policy in policies {
             let mut first_green = 0;
             for seed in 0..seeds() {
@@ -178,6 +199,16 @@ fn grid(fleet: &Path, plans: &[&str], policies: &[&str]) {
                 let _ = std::fs::remove_file(&out);
             }
             table.push_str(&format!(" {policy} {first_green:>4}"));
+            sums.push((*policy, first_green));
+        }
+        let of = |p: &str| sums.iter().find(|s| s.0 == p).map(|s| s.1);
+        if let (Some(ego), Some(coop)) = (of("ego"), of("coop"))
+            && coop < ego
+        {
+            match may_trail.0.iter().find(|(n, _)| n == name) {
+                Some((_, why)) => table.push_str(&format!("  (may trail: {why})")),
+                None => trailing.push(format!("{name}: coop {coop} < ego {ego}")),
+            }
         }
         table.push('\n');
     }
@@ -193,6 +224,12 @@ fn grid(fleet: &Path, plans: &[&str], policies: &[&str]) {
         fleet.display(),
         unsafe_runs.join("\n")
     );
+    assert!(
+        trailing.is_empty(),
+        "degraded Coop-EAD got fewer cars through the first green than Ego-EAD on {}:\n{}",
+        fleet.display(),
+        trailing.join("\n")
+    );
 }
 
 fn all_plans() -> Vec<&'static str> {
@@ -205,6 +242,11 @@ fn the_paper_fleet_is_safe_under_every_fault_kind() {
         &repo_root().join("fleets/paper.toml"),
         &all_plans(),
         &["ego", "coop"],
+        &MayTrail(&[
+            ("burst-0.5s", CHURN),
+            ("burst-3s", CHURN),
+            ("range-50m", LATE_PLANS),
+        ]),
     );
 }
 
@@ -213,7 +255,8 @@ fn a_generated_three_lane_fleet_is_safe_under_the_hard_faults() {
     let dir = tempfile::tempdir().unwrap();
     let args = ["--cars", "40", "--lanes", "3", "--seed", "1"];
     let fleet = generated_fleet(dir.path(), "gen40.toml", &args);
-    grid(&fleet, &HARD, &["ego", "coop"]);
+    let trail = MayTrail(&[("iid-90", CHURN), ("burst-3s", CHURN)]);
+    grid(&fleet, &HARD, &["ego", "coop"], &trail);
 }
 
 #[test]
@@ -222,6 +265,7 @@ fn slow_cars_ahead_of_fast_ones_stay_safe_under_the_hard_faults() {
         &repo_root().join("fleets/stress/slow-leader-mid-3-lanes.toml"),
         &HARD,
         &["coop"],
+        &MayTrail(&[]),
     );
 }
 
@@ -231,5 +275,6 @@ fn bunched_arrivals_stay_safe_under_the_hard_faults() {
         &repo_root().join("fleets/stress/fast-far-slow-near.toml"),
         &HARD,
         &["coop"],
+        &MayTrail(&[]),
     );
 }
