@@ -140,7 +140,7 @@ impl Rsu {
         senders.sort_unstable();
         let radio = RadioReceiver::new(
             RSU_ID,
-            Channel::new(faults, args.seed, args.step),
+            Channel::new(faults, args.seed, args.step).with_rsu_range_m(fleet.first().rsu_range_m),
             &senders,
             args.step,
         )

@@ -176,12 +176,14 @@ impl LinkStates {
     }
 }
 
-/// The channel of a run: the fault plan, the run's seed and the plant step.
+/// The channel of a run: the fault plan, the run's seed and the plant step, and the
+/// RSU's own radio range (the scenario's, not a fault).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Channel {
     plan: FaultPlan,
     seed: u64,
     step_s: f64,
+    rsu_range_m: Option<f64>,
 }
 
 /// Independent random streams of one reception (the last word hashed).
@@ -196,7 +198,20 @@ mod stream {
 
 impl Channel {
     pub fn new(plan: FaultPlan, seed: u64, step_s: f64) -> Self {
-        Self { plan, seed, step_s }
+        Self {
+            plan,
+            seed,
+            step_s,
+            rsu_range_m: None,
+        }
+    }
+
+    /// The channel with the RSU's radio reaching `range_m` (the fleet's
+    /// `rsu_range_m`): a V2I message over a longer distance is out of range, like one
+    /// past the fault plan's `cutoff_v2i_m` (the shorter of the two cuts).
+    pub fn with_rsu_range_m(mut self, range_m: Option<f64>) -> Self {
+        self.rsu_range_m = range_m;
+        self
     }
 
     pub fn plan(&self) -> &FaultPlan {
@@ -238,7 +253,11 @@ impl Channel {
         let v2i = rx.is_v2i();
         let range = &self.plan.range;
         let (range_m, cutoff_m) = if v2i {
-            (range.v2i_m, range.cutoff_v2i_m)
+            let cut = match (range.cutoff_v2i_m, self.rsu_range_m) {
+                (Some(a), Some(b)) => Some(a.min(b)),
+                (a, b) => a.or(b),
+            };
+            (range.v2i_m, cut)
         } else {
             (range.v2v_m, range.cutoff_v2v_m)
         };

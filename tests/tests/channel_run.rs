@@ -669,3 +669,47 @@ fn the_scheduled_outages_example_drops_what_it_names_and_stays_safe() {
         }
     }
 }
+
+/// The paper's scenario written as one `[[intersection]]` whose RSU reaches 150 m:
+/// real processes, and the recording shows every V2I message over a longer distance,
+/// both ways, lost as out of range, and those within it delivered. The cars, planned
+/// only once near, stay safe and all finish.
+#[test]
+fn an_rsu_range_cuts_v2i_beyond_it_and_the_run_stays_safe() {
+    use shared::channel::DropReason;
+    use shared::radio::reason_code;
+    let dir = tempfile::tempdir().unwrap();
+    let paper = std::fs::read_to_string(repo_root().join("fleets/paper.toml")).unwrap();
+    let start = paper.find("[signal]").unwrap();
+    let end = paper.find("[vehicle_defaults]").unwrap();
+    let signal = paper[start..end].replacen("[signal]", "[intersection.signal]", 1);
+    let fleet = format!(
+        "{}\n[[intersection]]\nid = 1\nstop_line_m = 0.0\nrsu_range_m = 150.0\n{signal}{}",
+        &paper[..start].replacen("stop_line_m = 0.0", "", 1),
+        &paper[end..]
+    );
+    let fleet = write(dir.path(), "ranged.toml", &fleet);
+    let out = dir.path().join("ranged.mcap");
+    run_ok(&["run", fleet.to_str().unwrap(), "--policy", "coop"], &out);
+    assert_a_safe_paper_run(&out);
+    const RSU: u64 = u32::MAX as u64;
+    let (mut cut, mut near) = (0, 0);
+    for d in decisions(&out) {
+        let v2i = d["sender"] == RSU || d["receiver"] == RSU;
+        let dist = d["distance_m"].as_f64().unwrap().abs();
+        if !v2i {
+            continue;
+        }
+        if dist > 150.0 {
+            assert_eq!(d["delivered"], 0, "{d}");
+            assert_eq!(d["reason"], reason_code(DropReason::OutOfRange), "{d}");
+            cut += 1;
+        } else if d["delivered"] == 1 {
+            near += 1;
+        }
+    }
+    assert!(
+        cut > 1000 && near > 1000,
+        "cut {cut}, delivered near {near}"
+    );
+}

@@ -172,7 +172,7 @@ impl Obu {
         fleet_ids.sort_unstable();
         let radio = RadioReceiver::new(
             args.id,
-            Channel::new(faults, args.seed, args.step),
+            Channel::new(faults, args.seed, args.step).with_rsu_range_m(fleet.first().rsu_range_m),
             &senders,
             args.step,
         )

@@ -101,16 +101,13 @@ pub fn check_runnable(fleet: &Fleet, file: &str) -> Result<(), InputError> {
         column: None,
         key: Some(key.to_string()),
         message: format!(
-            "{what}: this plant runs one intersection, its RSU without a range of its \
-             own, with every car present at t = 0 (arterials are coming in steps)"
+            "{what}: this plant runs one intersection with every car present at t = 0 \
+             (arterials are coming in steps)"
         ),
     };
     if fleet.intersections.len() > 1 {
         let n = fleet.intersections.len();
         return Err(refuse("intersection", format!("{n} intersections")));
-    }
-    if fleet.first().rsu_range_m.is_some() {
-        return Err(refuse("intersection[0].rsu_range_m", "an RSU range".into()));
     }
     if !fleet.flows.is_empty() {
         let n = fleet.flows.len();
