@@ -124,11 +124,14 @@ fn assert_crossed_as_planned(m: &Value, what: &str, desired_headway_s: Option<f6
 fn compare_on_the_paper_fleet_reproduces_the_paper() {
     let dir = tempfile::tempdir().unwrap();
     let mut c = plant();
-    c.args(["compare", "--quiet", "--json", "--out-dir"])
-        .arg(dir.path());
+    c.args(["compare", "--quiet", "--out-dir"]).arg(dir.path());
     let out = run_ok(c);
-    let json_start = out.find("\n{").expect("JSON after the report") + 1;
-    let cmp: Value = serde_json::from_str(&out[json_start..]).expect("comparison JSON");
+    // With --json, stdout is the one JSON object and nothing else.
+    let json_dir = tempfile::tempdir().unwrap();
+    let mut c = plant();
+    c.args(["compare", "--quiet", "--json", "--out-dir"])
+        .arg(json_dir.path());
+    let cmp: Value = serde_json::from_str(&run_ok(c)).expect("stdout is the comparison JSON");
     let (ego, coop) = (&cmp["ego"], &cmp["coop"]);
 
     assert_eq!(ego["policy"], "ego");

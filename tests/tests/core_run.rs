@@ -9,10 +9,11 @@ use integration::*;
 
 const LIMIT: Duration = Duration::from_secs(300);
 
-fn run_paper_ego(out: &std::path::Path) -> std::process::Output {
+fn run_paper_ego(out: &std::path::Path, extra: &[&str]) -> std::process::Output {
     let mut c = plant();
     c.args(["run", "--policy", "ego", "--quiet", "--out"])
-        .arg(out);
+        .arg(out)
+        .args(extra);
     let o = run_with_timeout(c, LIMIT);
     assert!(
         o.status.success(),
@@ -31,8 +32,8 @@ fn paper_fleet_under_ego_ead_reproduces_the_paper_and_is_deterministic() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a.mcap");
     let b = dir.path().join("b.mcap");
-    let out_a = run_paper_ego(&a);
-    let _ = run_paper_ego(&b);
+    let out_a = run_paper_ego(&a, &[]);
+    let out_b = run_paper_ego(&b, &["--json"]);
 
     // Determinism: same fleet, seed and policy give the same bytes.
     let bytes_a = std::fs::read(&a).unwrap();
@@ -64,6 +65,14 @@ fn paper_fleet_under_ego_ead_reproduces_the_paper_and_is_deterministic() {
     );
 
     let j = metrics_json(&a);
+    // `run --json`: stdout is one JSON object, the metrics and where the files are.
+    let jb: serde_json::Value = serde_json::from_slice(&out_b.stdout).expect("run --json");
+    assert_eq!(jb["metrics"], j);
+    assert_eq!(jb["recording"], b.display().to_string());
+    assert!(
+        jb["processes"].as_str().unwrap().ends_with(".run.json"),
+        "{jb}"
+    );
     assert_eq!(j["policy"], "ego");
     let t = &j["totals"];
     assert_eq!(t["collisions"], 0);

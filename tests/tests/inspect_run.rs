@@ -149,6 +149,41 @@ fn dump_streams_in_log_time_order_and_filters() {
     // --from after --to is the user's mistake.
     let o = inspect(&["dump", "--from", "5", "--to", "1"], coop);
     assert_eq!(o.status.code(), Some(2));
+
+    // A selection that matches nothing says so on stderr, exit 1, nothing on stdout.
+    for sel in [&["--topic", "/nothing/*"][..], &["--car", "99"]] {
+        let mut args = vec!["dump"];
+        args.extend_from_slice(sel);
+        let o = inspect(&args, coop);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{sel:?}: {err}");
+        assert!(o.stdout.is_empty(), "{sel:?}");
+        assert!(
+            err.contains("no message matches") && err.contains(sel[1]),
+            "{err}"
+        );
+    }
+}
+
+/// `--json` output is for scripts: numbers as numbers, and a topic's rate over its
+/// own span (car 1's BSMs are 10 Hz until its trip ends, whatever the run's length).
+#[test]
+fn summary_json_has_numbers_and_per_topic_rates() {
+    let (coop, _) = recordings();
+    let s: Value =
+        serde_json::from_str(&ok_stdout(&inspect(&["summary", "--json"], coop), "json")).unwrap();
+    assert_eq!(s["seed"], 0, "{}", s["seed"]);
+    assert_eq!(s["step_s"], 0.01, "{}", s["step_s"]);
+    let topics = s["topics"].as_array().unwrap();
+    let bsm1 = topics
+        .iter()
+        .find(|t| t["topic"] == "/vehicle/1/bsm")
+        .unwrap();
+    let rate = bsm1["rate_hz"].as_f64().unwrap();
+    assert!((rate - 10.0).abs() < 0.01, "{bsm1}");
+    // Car 1 ends its trip well before the run does: over the run's length its rate
+    // would have come out far below 10 Hz.
+    assert!(bsm1["last_s"].as_f64().unwrap() < 0.8 * s["sim_duration_s"].as_f64().unwrap());
 }
 
 #[test]

@@ -21,7 +21,8 @@ pub struct CompareArgs {
     pub out_dir: PathBuf,
     #[arg(long, default_value_t = 0.01)]
     pub step: f64,
-    /// Also print the comparison as one JSON object.
+    /// Print the comparison as one JSON object on stdout, and nothing else there
+    /// (the recordings written go to stderr).
     #[arg(long)]
     pub json: bool,
     #[arg(long)]
@@ -47,19 +48,25 @@ pub fn compare(a: CompareArgs) -> Result<()> {
             }
         },
         |run| {
-            println!(
+            let line = format!(
                 "{}: {}  diagram: {} {}",
                 run.policy,
                 run.recording.display(),
                 run.png.display(),
                 run.svg.display()
             );
+            if a.json {
+                eprintln!("{line}");
+            } else {
+                println!("{line}");
+            }
         },
     )?;
-    println!();
-    print!("{}", cmp.report(&lanes));
     if a.json {
         println!("{}", serde_json::to_string_pretty(&cmp)?);
+    } else {
+        println!();
+        print!("{}", cmp.report(&lanes));
     }
     Ok(())
 }

@@ -142,6 +142,16 @@ fn dump_messages(file: &Path, filter: &dump::Filter) -> Result<()> {
             dump::REORDER_NS / 1_000_000
         );
     }
+    if stats.written == 0 && filter.selects() {
+        // A selection that matches nothing is an answer a script must not mistake
+        // for an empty success (exit 1, like grep's "no match"). (A whole recording
+        // with nothing in it, cut short, has said so in its warning.)
+        return Err(anyhow::anyhow!(
+            "{}: no message matches {}",
+            file.display(),
+            filter.describe()
+        ));
+    }
     Ok(())
 }
 

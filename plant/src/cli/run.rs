@@ -31,6 +31,10 @@ pub struct RunArgs {
     /// Print nothing while running (no progress bar).
     #[arg(long)]
     pub quiet: bool,
+    /// Print the run's metrics (as `inspect metrics --json`) with the recording's and
+    /// the manifest's paths as one JSON object on stdout, and nothing else there.
+    #[arg(long)]
+    pub json: bool,
     /// When a car or the RSU process dies: stop the run (exit 1, recording
     /// finished), or go on with the dead car braked to a stop and its radio silent.
     #[arg(long, value_enum, default_value_t = OnNodeFailure::Abort)]
@@ -65,9 +69,18 @@ pub fn run(a: RunArgs) -> Result<()> {
     let r = launch::run(opts)?;
     let m =
         plant::inspect::metrics::from_file(&r.recording).context("computing the run's metrics")?;
-    print!("{}", plant::inspect::metrics::table(&m));
-    println!("recording: {}", r.recording.display());
-    println!("processes: {}", r.manifest.display());
+    if a.json {
+        let out = serde_json::json!({
+            "recording": r.recording.display().to_string(),
+            "processes": r.manifest.display().to_string(),
+            "metrics": m,
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        print!("{}", plant::inspect::metrics::table(&m));
+        println!("recording: {}", r.recording.display());
+        println!("processes: {}", r.manifest.display());
+    }
     match r.ending.stopped() {
         None => Ok(()),
         Some(stopped) => Err(stopped.into()),

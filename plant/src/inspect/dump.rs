@@ -30,6 +30,31 @@ pub struct Filter {
     pub to_s: Option<f64>,
 }
 
+impl Filter {
+    /// Whether the filter selects anything less than the whole recording.
+    pub fn selects(&self) -> bool {
+        !self.topics.is_empty()
+            || self.car.is_some()
+            || self.from_s.is_some()
+            || self.to_s.is_some()
+    }
+
+    /// The selection in the command's words (`--topic /rsu/* --car 3`).
+    pub fn describe(&self) -> String {
+        let mut parts: Vec<String> = self.topics.iter().map(|t| format!("--topic {t}")).collect();
+        if let Some(c) = self.car {
+            parts.push(format!("--car {c}"));
+        }
+        if let Some(f) = self.from_s {
+            parts.push(format!("--from {f}"));
+        }
+        if let Some(t) = self.to_s {
+            parts.push(format!("--to {t}"));
+        }
+        parts.join(" ")
+    }
+}
+
 /// The topic globs of a filter as one matcher (`*` any run of characters, `/`
 /// included; `?` one character; `[...]` a class), or which glob is not one.
 pub fn topic_matcher(globs: &[String]) -> Result<globset::GlobSet, BadArgument> {

@@ -42,8 +42,9 @@ pub struct Summary {
     pub fleet: String,
     pub cars: usize,
     pub policy: String,
-    pub seed: String,
-    pub step_s: String,
+    /// `None` when the recording's metadata does not say (or not as a number).
+    pub seed: Option<u64>,
+    pub step_s: Option<f64>,
     pub faults: String,
     pub version: String,
     /// From the manifest beside the recording (`<file>.run.json`), if it is there:
@@ -216,8 +217,8 @@ fn identity(path: &Path, bytes: u64, run: &BTreeMap<String, String>) -> Summary 
         fleet: get("fleet_source"),
         cars,
         policy: get("policy"),
-        seed: get("seed"),
-        step_s: get("step_s"),
+        seed: run.get("seed").and_then(|v| v.parse().ok()),
+        step_s: run.get("step_s").and_then(|v| v.parse().ok()),
         faults: get("faults_source"),
         version: get("version"),
         recorded_at_utc: None,
@@ -266,13 +267,24 @@ fn topic_row(topic: &str, n: u64, span_ns: Option<(u64, u64)>, duration_s: f64) 
     TopicSummary {
         topic: topic.to_string(),
         messages: n,
-        rate_hz: if duration_s > 0.0 {
-            n as f64 / duration_s
-        } else {
-            0.0
-        },
+        rate_hz: rate_hz(n, span_ns, duration_s),
         first_s: span_ns.map(|s| s.0 as f64 * 1e-9),
         last_s: span_ns.map(|s| s.1 as f64 * 1e-9),
+    }
+}
+
+/// A topic's message rate over its own span: `n - 1` intervals between its first and
+/// last message (car 1's BSMs, sent at 10 Hz until its trip ended at 44 s, are 10 Hz,
+/// not 441 over the recording's 140 s). Without a span (a scan that kept none), over
+/// the recording's duration; 0 for a single message.
+fn rate_hz(n: u64, span_ns: Option<(u64, u64)>, duration_s: f64) -> f64 {
+    match span_ns {
+        Some((first, last)) if last > first && n >= 2 => {
+            (n - 1) as f64 / ((last - first) as f64 * 1e-9)
+        }
+        Some(_) => 0.0,
+        None if duration_s > 0.0 => n as f64 / duration_s,
+        None => 0.0,
     }
 }
 
@@ -380,7 +392,13 @@ pub fn render(s: &Summary) -> String {
     let _ = writeln!(
         o,
         "run        fleet {} ({} cars), policy {}, seed {}, step {} s, faults {}, plant {}",
-        s.fleet, s.cars, s.policy, s.seed, s.step_s, s.faults, s.version
+        s.fleet,
+        s.cars,
+        s.policy,
+        s.seed.map_or_else(|| "?".into(), |v| v.to_string()),
+        s.step_s.map_or_else(|| "?".into(), |v| v.to_string()),
+        s.faults,
+        s.version
     );
     let _ = writeln!(
         o,
