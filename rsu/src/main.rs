@@ -19,6 +19,10 @@ use transport::{Domain, Lockstep, Pub, Role, RunServices, RunSize, Sub, TickWait
 static ALLOC: transport::alloc_count::CountingAlloc = transport::alloc_count::CountingAlloc;
 
 #[derive(Parser, Debug)]
+#[command(
+    version,
+    about = "The roadside unit of one run: SPaT, MAP and Coop-EAD plans, started by `plant run`"
+)]
 struct Args {
     #[arg(long)]
     run_id: String,

@@ -203,3 +203,62 @@ fn fault_plan_errors_are_exit_2_naming_file_key_and_line() {
         assert!(!err.contains("panicked"), "{err}");
     }
 }
+
+/// An output that cannot be written is refused before anything starts (exit 2,
+/// naming the flag and the path), and nothing is made.
+#[test]
+fn an_unwritable_output_is_refused_before_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("a-file");
+    std::fs::write(&file, "not a folder").unwrap();
+    let under_file = file.join("x.mcap");
+    let cases: Vec<(Vec<std::ffi::OsString>, &str)> = vec![
+        (
+            vec!["run".into(), "--out".into(), under_file.clone().into()],
+            "is a file, not a folder",
+        ),
+        (
+            vec!["run".into(), "--out".into(), dir.path().into()],
+            "is a folder",
+        ),
+        (
+            vec![
+                "compare".into(),
+                "--out-dir".into(),
+                file.join("sub").into(),
+            ],
+            "is a file, not a folder",
+        ),
+    ];
+    for (args, message) in cases {
+        let mut c = plant();
+        c.args(&args).arg("--quiet");
+        let o = run_with_timeout(c, Duration::from_secs(60));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(message), "{args:?}: {err}");
+        assert!(
+            err.contains(&file.display().to_string()) || err.contains("folder"),
+            "{err}"
+        );
+    }
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert_eq!(left.len(), 1, "{left:?}");
+}
+
+/// All three binaries say their version (the plant, and the two it starts).
+#[test]
+fn every_binary_has_a_version() {
+    for bin in ["plant", "rsu", "vehicle"] {
+        let mut c = std::process::Command::new(bin_dir().join(bin));
+        c.arg("--version");
+        let o = run_with_timeout(c, Duration::from_secs(30));
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success(), "{bin}: {:?}", o.status);
+        assert_eq!(
+            out.trim(),
+            format!("{bin} {}", env!("CARGO_PKG_VERSION")),
+            "{bin}"
+        );
+    }
+}

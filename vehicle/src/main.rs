@@ -29,6 +29,10 @@ enum Controller {
 }
 
 #[derive(Parser, Debug)]
+#[command(
+    version,
+    about = "One car of a run: radio, controller and safety envelope, started by `plant run`"
+)]
 struct Args {
     #[arg(long)]
     run_id: String,

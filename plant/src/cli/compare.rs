@@ -31,6 +31,7 @@ pub struct CompareArgs {
 
 pub fn compare(a: CompareArgs) -> Result<()> {
     launch::check_step(a.step)?;
+    launch::check_out_dir(&a.out_dir, "--out-dir")?;
     let scenario = Scenario::load(a.fleet.as_deref(), a.faults.as_deref())?;
     let lanes = scenario.fleet.road.lanes.clone();
     let opts = CompareOptions {

@@ -57,6 +57,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             scenario.stem, a.policy, a.seed
         ))
     });
+    launch::check_out_file(&out)?;
     let mut opts = RunOptions::of_scenario(&scenario, a.policy, out);
     opts.seed = a.seed;
     opts.step_s = a.step;

@@ -45,6 +45,7 @@ pub enum SweepPolicy {
 
 pub fn sweep(a: SweepArgs) -> Result<()> {
     launch::check_step(a.step)?;
+    launch::check_out_dir(&a.out, "--out")?;
     if a.seeds == 0 {
         return Err(BadArgument("--seeds must be at least 1".into()).into());
     }

@@ -24,7 +24,10 @@ use transport::{Domain, Role, RunServices, RunSize};
 pub use crate::BadArgument;
 pub use lockstep::{Answerer, SlotState, Trip};
 pub use manifest::peak_rss_kb;
-pub use options::{HALT_DECEL_MPS2, NodeFailure, RunOptions, Scenario, check_duration, check_step};
+pub use options::{
+    HALT_DECEL_MPS2, NodeFailure, RunOptions, Scenario, check_duration, check_out_dir,
+    check_out_file, check_step,
+};
 
 use crate::recording::writer::{Record, Recorder, RecorderLag, RunInfo};
 use crate::world::World;

@@ -119,6 +119,43 @@ pub fn check_runnable(fleet: &Fleet, file: &str) -> Result<(), InputError> {
     Ok(())
 }
 
+/// Whether a recording can be written at `out`, checked before anything starts: not a
+/// folder, and its folder a folder or creatable (the nearest part of the path that
+/// exists is a folder). A run that would fail at its first write fails here, exit 2.
+pub fn check_out_file(out: &Path) -> Result<(), BadArgument> {
+    if out.is_dir() {
+        return Err(BadArgument(format!(
+            "--out {}: is a folder; give the recording's file name",
+            out.display()
+        )));
+    }
+    check_folder_path(out.parent(), &format!("--out {}", out.display()))
+}
+
+/// Whether a folder of outputs (`compare --out-dir`, `sweep --out`) can be made at
+/// `dir`: it is one, or the nearest part of the path that exists is one.
+pub fn check_out_dir(dir: &Path, flag: &str) -> Result<(), BadArgument> {
+    check_folder_path(Some(dir), &format!("{flag} {}", dir.display()))
+}
+
+fn check_folder_path(dir: Option<&Path>, what: &str) -> Result<(), BadArgument> {
+    let mut at = dir.filter(|d| !d.as_os_str().is_empty());
+    while let Some(d) = at {
+        if d.exists() {
+            return if d.is_dir() {
+                Ok(())
+            } else {
+                Err(BadArgument(format!(
+                    "{what}: {} is a file, not a folder",
+                    d.display()
+                )))
+            };
+        }
+        at = d.parent().filter(|p| !p.as_os_str().is_empty());
+    }
+    Ok(())
+}
+
 /// The plant step must divide the 0.1 s BSM/SPaT period (everyone sends on the same
 /// ticks) and be no longer.
 pub fn check_step(step_s: f64) -> Result<(), BadArgument> {
