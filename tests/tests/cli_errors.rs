@@ -135,6 +135,17 @@ fn missing_fleet_file_and_bad_arguments_are_exit_2() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--step"));
 
+    for cmd in ["run", "compare"] {
+        let mut c = plant();
+        c.args([cmd, "--max-sim-s", "0", "--quiet"]);
+        let out = run_with_timeout(c, Duration::from_secs(30));
+        assert_eq!(out.status.code(), Some(2), "{cmd}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains("--max-sim-s 0"),
+            "{cmd}"
+        );
+    }
+
     let mut c = plant();
     c.args(["inspect", "metrics", "/nonexistent.mcap"]);
     let out = run_with_timeout(c, Duration::from_secs(30));

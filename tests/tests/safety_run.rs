@@ -120,14 +120,14 @@ fn ninety_percent_loss_costs_throughput_not_safety_ego() {
     assert_safe(&paper(), &safety_plan("iid-90.toml"), "ego", 0);
 }
 
-/// A run that cannot finish says so: at the 600 s limit (no `--duration` asked for)
-/// with a trip unfinished, a `trip_unfinished` event per car still on the road, a
+/// A run that cannot finish says so: at its sim-time limit (`--max-sim-s`, here
+/// 150 s; no `--duration` asked for) with a trip unfinished, a `trip_unfinished` event per car still on the road, a
 /// warning in the table and exit 3, the recording and its manifest complete.
 #[test]
 fn a_run_that_cannot_finish_exits_3_and_names_the_cars() {
     let dir = tempfile::tempdir().unwrap();
-    // Three cars 6-7 km apart in one lane: the last is 13 km out, more than 600 s
-    // at the speed limit.
+    // Three cars 6-7 km apart in one lane: the last is 13 km out, far more than
+    // 150 s at the speed limit.
     let args = [
         "--cars",
         "3",
@@ -143,7 +143,7 @@ fn a_run_that_cannot_finish_exits_3_and_names_the_cars() {
     let mut c = plant();
     c.arg("run")
         .arg(&fleet)
-        .args(["--policy", "ego", "--quiet", "--out"])
+        .args(["--policy", "ego", "--quiet", "--max-sim-s", "150", "--out"])
         .arg(&out);
     let o = run_with_timeout(c, LIMIT);
     let (stdout, stderr) = (
@@ -151,7 +151,9 @@ fn a_run_that_cannot_finish_exits_3_and_names_the_cars() {
         String::from_utf8_lossy(&o.stderr),
     );
     assert_eq!(o.status.code(), Some(3), "{stdout}\n{stderr}");
-    assert!(stderr.contains("unfinished at the 600 s limit"), "{stderr}");
+    assert!(stderr.contains("unfinished at the 150 s limit"), "{stderr}");
+    assert!(stderr.contains("--max-sim-s"), "{stderr}");
+    assert!((m_sim_s(&out) - 150.0).abs() < 0.02, "{}", m_sim_s(&out));
     assert!(stdout.contains("WARNING:"), "{stdout}");
     let m = metrics_json(&out);
     let unfinished = m["vehicles"]
@@ -171,4 +173,9 @@ fn a_run_that_cannot_finish_exits_3_and_names_the_cars() {
         "{s}"
     );
     assert!(manifest(&out)["processes"].is_array());
+}
+
+/// The sim time a recording's metrics give.
+fn m_sim_s(out: &std::path::Path) -> f64 {
+    metrics_json(out)["sim_duration_s"].as_f64().unwrap()
 }

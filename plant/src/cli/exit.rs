@@ -61,7 +61,7 @@ impl Verdict {
             Verdict::BadInput => 2,
             Verdict::Stopped(Stopped::Signalled(sig)) => 128u8.saturating_add(sig as u8),
             Verdict::Stopped(Stopped::NodeFailed) | Verdict::Failure => 1,
-            Verdict::Stopped(Stopped::Unfinished(_)) => 3,
+            Verdict::Stopped(Stopped::Unfinished { .. }) => 3,
         }
     }
 }

@@ -28,6 +28,10 @@ pub struct RunArgs {
     /// Stop after this much sim time even if some trip has not ended.
     #[arg(long)]
     pub duration: Option<f64>,
+    /// Without --duration, the longest sim time the run may take: a trip unfinished
+    /// then is an error (exit 3, a trip_unfinished event per car).
+    #[arg(long, default_value_t = launch::DEFAULT_MAX_SIM_S)]
+    pub max_sim_s: f64,
     /// Print nothing while running (no progress bar).
     #[arg(long)]
     pub quiet: bool,
@@ -50,6 +54,7 @@ pub enum OnNodeFailure {
 pub fn run(a: RunArgs) -> Result<()> {
     launch::check_step(a.step)?;
     launch::check_duration(a.duration)?;
+    launch::check_max_sim_s(a.max_sim_s)?;
     let scenario = Scenario::load(a.fleet.as_deref(), a.faults.as_deref())?;
     let out = a.out.unwrap_or_else(|| {
         Path::new("recordings").join(format!(
@@ -62,6 +67,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     opts.seed = a.seed;
     opts.step_s = a.step;
     opts.duration_s = a.duration;
+    opts.max_sim_s = a.max_sim_s;
     opts.show_progress = !a.quiet;
     opts.on_node_failure = match a.on_node_failure {
         OnNodeFailure::Abort => NodeFailure::Abort,

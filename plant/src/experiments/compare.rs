@@ -15,6 +15,8 @@ pub struct CompareOptions {
     pub scenario: Scenario,
     pub seed: u64,
     pub step_s: f64,
+    /// The sim-time limit of each run ([`RunOptions::max_sim_s`]).
+    pub max_sim_s: f64,
     /// Folder for the two recordings and their diagrams.
     pub out_dir: PathBuf,
     pub show_progress: bool,
@@ -47,6 +49,7 @@ pub fn compare(
         let mut run = RunOptions::of_scenario(s, policy, out);
         run.seed = opts.seed;
         run.step_s = opts.step_s;
+        run.max_sim_s = opts.max_sim_s;
         run.show_progress = opts.show_progress;
         let r = crate::launch::run(run)?;
         if let Some(stopped) = r.ending.stopped() {

@@ -25,8 +25,8 @@ pub use crate::BadArgument;
 pub use lockstep::{Answerer, SlotState, Trip};
 pub use manifest::peak_rss_kb;
 pub use options::{
-    HALT_DECEL_MPS2, NodeFailure, RunOptions, Scenario, check_duration, check_out_dir,
-    check_out_file, check_step,
+    DEFAULT_MAX_SIM_S, HALT_DECEL_MPS2, NodeFailure, RunOptions, Scenario, check_duration,
+    check_max_sim_s, check_out_dir, check_out_file, check_step,
 };
 
 use crate::recording::writer::{Record, Recorder, RecorderLag, RunInfo};
@@ -40,9 +40,9 @@ use manifest::{LoopSpeed, progress_bar, write_manifest};
 pub enum Ending {
     /// Every car finished its trip, or the `--duration` asked for was reached.
     Complete,
-    /// The time limit of a run without `--duration` (`MAX_SIM_S`) came with this many
+    /// The time limit of a run without `--duration` (`--max-sim-s`) came with this many
     /// trips unfinished: the scenario cannot finish (a `trip_unfinished` event each).
-    Unfinished(u32),
+    Unfinished { cars: u32, limit_ms: u64 },
     /// SIGINT or SIGTERM: the number of the signal.
     Signalled(i32),
     /// A child process died and the run was stopped (`NodeFailure::Abort`).
@@ -54,7 +54,7 @@ impl Ending {
     pub fn stopped(self) -> Option<Stopped> {
         match self {
             Ending::Complete => None,
-            Ending::Unfinished(cars) => Some(Stopped::Unfinished(cars)),
+            Ending::Unfinished { cars, limit_ms } => Some(Stopped::Unfinished { cars, limit_ms }),
             Ending::Signalled(sig) => Some(Stopped::Signalled(sig)),
             Ending::NodeFailed => Some(Stopped::NodeFailed),
         }
@@ -73,10 +73,12 @@ pub enum Stopped {
     )]
     NodeFailed,
     #[error(
-        "{0} trip(s) unfinished at the {MAX_SIM_S} s limit: the scenario cannot finish \
-         (see the trip_unfinished and stalled_past_line events)"
+        "{cars} trip(s) unfinished at the {} s limit: the scenario cannot finish in it \
+         (see the trip_unfinished and stalled_past_line events; --max-sim-s raises the \
+         limit)",
+        *limit_ms as f64 / 1000.0
     )]
-    Unfinished(u32),
+    Unfinished { cars: u32, limit_ms: u64 },
 }
 
 pub struct RunResult {
@@ -90,10 +92,6 @@ pub struct RunResult {
     /// How far the recorder's writer fell behind the loop.
     pub recorder_lag: RecorderLag,
 }
-
-/// Longest sim time a run may take when no `--duration` is given and some car never
-/// finishes its trip.
-const MAX_SIM_S: f64 = 600.0;
 
 /// Removes the run's shared-memory files when the run ends, however it ends.
 struct DomainGuard(String);
@@ -235,7 +233,7 @@ fn make_domain(opts: &RunOptions) -> Result<RunDomain> {
 /// The lockstep loop to the end of the run, then the stop.
 fn run_loop(opts: &RunOptions, run_id: &str, mut ls: Lockstep) -> Result<RunResult> {
     let step_s = opts.step_s;
-    let max_k = (opts.duration_s.unwrap_or(MAX_SIM_S) / step_s).round() as u64;
+    let max_k = (opts.duration_s.unwrap_or(opts.max_sim_s) / step_s).round() as u64;
     let progress = progress_bar(opts.show_progress, opts.fleet.cars.len());
     let mut ending = Ending::Complete;
     let mut k: u64 = 0;
@@ -287,7 +285,10 @@ fn run_loop(opts: &RunOptions, run_id: &str, mut ls: Lockstep) -> Result<RunResu
     if ending == Ending::Complete && !opts.bare && opts.duration_s.is_none() {
         let unfinished = ls.world.unfinished_trips(k);
         if !unfinished.is_empty() {
-            ending = Ending::Unfinished(unfinished.len() as u32);
+            ending = Ending::Unfinished {
+                cars: unfinished.len() as u32,
+                limit_ms: (opts.max_sim_s * 1000.0).round() as u64,
+            };
         }
         for e in unfinished {
             ls.recorder.record(k, Record::Event(e));

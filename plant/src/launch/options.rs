@@ -183,6 +183,21 @@ pub fn check_duration(duration_s: Option<f64>) -> Result<(), BadArgument> {
     }
 }
 
+/// Longest sim time a run may take by default when no `--duration` is given and some
+/// car never finishes its trip (`--max-sim-s` sets it).
+pub const DEFAULT_MAX_SIM_S: f64 = 600.0;
+
+/// The sim-time limit is a positive number of seconds.
+pub fn check_max_sim_s(max_sim_s: f64) -> Result<(), BadArgument> {
+    if max_sim_s.is_finite() && max_sim_s > 0.0 {
+        Ok(())
+    } else {
+        Err(BadArgument(format!(
+            "--max-sim-s {max_sim_s}: must be a positive number of seconds"
+        )))
+    }
+}
+
 /// Deceleration the plant holds on a car whose process died (m/s^2; the plant's
 /// bounds on deceleration and jerk apply).
 pub const HALT_DECEL_MPS2: f64 = 3.0;
@@ -198,6 +213,9 @@ pub struct RunOptions {
     pub seed: u64,
     pub step_s: f64,
     pub duration_s: Option<f64>,
+    /// Without `duration_s`, the run stops here, and an unfinished trip then makes
+    /// it [`super::Ending::Unfinished`].
+    pub max_sim_s: f64,
     pub out: PathBuf,
     pub show_progress: bool,
     pub on_node_failure: NodeFailure,
@@ -228,6 +246,7 @@ impl RunOptions {
             seed: 0,
             step_s: 0.01,
             duration_s: None,
+            max_sim_s: DEFAULT_MAX_SIM_S,
             out,
             show_progress: false,
             on_node_failure: NodeFailure::Abort,

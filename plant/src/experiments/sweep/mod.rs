@@ -99,6 +99,8 @@ pub struct SweepOptions {
     pub seeds: u64,
     pub policies: Vec<Policy>,
     pub step_s: f64,
+    /// The sim-time limit of every run ([`crate::launch::RunOptions::max_sim_s`]).
+    pub max_sim_s: f64,
     pub out_dir: PathBuf,
     pub workers: usize,
     pub show_progress: bool,
@@ -192,12 +194,13 @@ fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
     );
     run.seed = job.seed;
     run.step_s = opts.step_s;
+    run.max_sim_s = opts.max_sim_s;
     let r = crate::launch::run(run)
         .with_context(|| format!("run {} ({})", job.index, settings.join(" ")))?;
     // A run that could not finish is a result of the grid (its metrics say how many
     // trips ended); one stopped from outside or by a dead process ends the sweep.
     match r.ending.stopped() {
-        None | Some(Stopped::Unfinished(_)) => {}
+        None | Some(Stopped::Unfinished { .. }) => {}
         Some(stopped) => return Err(stopped.into()),
     }
     let metrics = metrics::from_file(&r.recording)?;
