@@ -18,7 +18,7 @@ plant=target/release/plant
 
 "$plant" fleet gen --cars 64 --lanes 4 --seed 3 --gap-m 2400,3100 --out "$out/soak64.toml"
 "$plant" run "$out/soak64.toml" --policy coop --faults fleets/faults/urban.toml \
-    --duration 3600 --quiet --out "$out/soak.mcap" >"$out/run.log" 2>&1 &
+    --duration 3600 --quiet --force --out "$out/soak.mcap" >"$out/run.log" 2>&1 &
 launcher=$!
 start=$(date +%s)
 

@@ -273,3 +273,66 @@ fn every_binary_has_a_version() {
         );
     }
 }
+
+/// A result is never replaced silently: the default name carries the fault plan, a
+/// second run to an existing recording is refused (exit 2, the file untouched)
+/// unless `--force`, and so is a comparison or a plot over an earlier one.
+#[test]
+fn an_existing_result_is_refused_without_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let urban = repo_root().join("fleets/faults/urban.toml");
+    let run = |extra: &[&str]| {
+        let mut c = plant();
+        c.current_dir(dir.path())
+            .args(["run", "--quiet", "--duration", "1", "--faults"])
+            .arg(&urban)
+            .args(extra);
+        run_with_timeout(c, Duration::from_secs(120))
+    };
+    let o = run(&[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let made = dir.path().join("recordings/paper-coop-urban-seed0.mcap");
+    let before = std::fs::read(&made).expect("the default name carries the fault plan");
+    let o = run(&[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("paper-coop-urban-seed0.mcap exists") && err.contains("--force"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&made).unwrap(), before);
+    let o = run(&["--force"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    // A plot over the diagram of the same name, and a comparison over an earlier
+    // one's files.
+    let mut c = plant();
+    c.current_dir(dir.path())
+        .args(["inspect", "plot"])
+        .arg(&made);
+    assert!(
+        run_with_timeout(c, Duration::from_secs(60))
+            .status
+            .success()
+    );
+    let mut c = plant();
+    c.current_dir(dir.path())
+        .args(["inspect", "plot"])
+        .arg(&made);
+    let o = run_with_timeout(c, Duration::from_secs(60));
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let mut c = plant();
+    c.current_dir(dir.path())
+        .args(["compare", "--quiet", "--faults"])
+        .arg(&urban)
+        .args(["--out-dir", "recordings"]);
+    let o = run_with_timeout(c, Duration::from_secs(60));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("exists"), "{err}");
+}

@@ -24,7 +24,7 @@ fn recordings() -> &'static (PathBuf, PathBuf) {
         for policy in ["coop", "ego"] {
             let file = dir.join(format!("{policy}.mcap"));
             let mut c = plant();
-            c.args(["run", "--quiet", "--policy", policy, "--out"])
+            c.args(["run", "--quiet", "--force", "--policy", policy, "--out"])
                 .arg(&file);
             let o = run_with_timeout(c, LIMIT);
             assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -24,6 +24,9 @@ pub struct CompareArgs {
     /// The longest sim time either run may take: a trip unfinished then is an error.
     #[arg(long, default_value_t = launch::DEFAULT_MAX_SIM_S)]
     pub max_sim_s: f64,
+    /// Replace the recordings and diagrams of an earlier comparison.
+    #[arg(long)]
+    pub force: bool,
     /// Print the comparison as one JSON object on stdout, and nothing else there
     /// (the recordings written go to stderr).
     #[arg(long)]
@@ -46,6 +49,7 @@ pub fn compare(a: CompareArgs) -> Result<()> {
         out_dir: a.out_dir,
         show_progress: !a.quiet,
     };
+    launch::check_fresh(&plant::experiments::compare::outputs(&opts), a.force)?;
     let cmp = run_both(
         &opts,
         |policy| {

@@ -65,6 +65,9 @@ pub enum Inspect {
         /// Output path without extension (default: the recording's, next to it).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Replace the PNG and SVG if they exist (`compare` draws the same names).
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -94,7 +97,7 @@ pub fn inspect(what: Inspect) -> Result<()> {
             }
             Ok(())
         }
-        Inspect::Plot { file, out } => plot(existing(&file)?, out),
+        Inspect::Plot { file, out, force } => plot(existing(&file)?, out, force),
     }
 }
 
@@ -189,8 +192,10 @@ fn show_metrics(file: &Path, json: bool) -> Result<()> {
     Ok(())
 }
 
-fn plot(file: &Path, out: Option<PathBuf>) -> Result<()> {
+fn plot(file: &Path, out: Option<PathBuf>, force: bool) -> Result<()> {
     let stem = out.unwrap_or_else(|| file.with_extension(""));
+    let drawn = ["png", "svg"].map(|ext| PathBuf::from(format!("{}.{ext}", stem.display())));
+    plant::launch::check_fresh(&drawn, force)?;
     let title = format!("{}", file.display());
     // A reader's error names the file; a drawing error is told which recording.
     let (png, svg) =

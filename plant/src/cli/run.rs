@@ -19,9 +19,12 @@ pub struct RunArgs {
     pub faults: Option<PathBuf>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Recording to write (default: recordings/<fleet>-<policy>-seed<N>.mcap).
+    /// Recording to write (default: recordings/<fleet>-<policy>[-<faults>]-seed<N>.mcap).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Replace the recording (and its manifest) if it exists.
+    #[arg(long)]
+    pub force: bool,
     /// Plant step in seconds: it must divide the 0.1 s BSM/SPaT period.
     #[arg(long, default_value_t = 0.01)]
     pub step: f64,
@@ -57,12 +60,11 @@ pub fn run(a: RunArgs) -> Result<()> {
     launch::check_max_sim_s(a.max_sim_s)?;
     let scenario = Scenario::load(a.fleet.as_deref(), a.faults.as_deref())?;
     let out = a.out.unwrap_or_else(|| {
-        Path::new("recordings").join(format!(
-            "{}-{}-seed{}.mcap",
-            scenario.stem, a.policy, a.seed
-        ))
+        Path::new("recordings").join(format!("{}.mcap", scenario.output_stem(a.policy, a.seed)))
     });
     launch::check_out_file(&out)?;
+    let manifest = PathBuf::from(format!("{}.run.json", out.display()));
+    launch::check_fresh(&[out.clone(), manifest], a.force)?;
     let mut opts = RunOptions::of_scenario(&scenario, a.policy, out);
     opts.seed = a.seed;
     opts.step_s = a.step;

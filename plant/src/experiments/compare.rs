@@ -31,6 +31,21 @@ pub struct PolicyRun {
     pub svg: PathBuf,
 }
 
+/// Every file [`compare`] writes: per policy its recording, the recording's
+/// manifest and the diagram's PNG and SVG.
+pub fn outputs(opts: &CompareOptions) -> Vec<PathBuf> {
+    Policy::ALL
+        .iter()
+        .flat_map(|&policy| {
+            let stem = opts
+                .out_dir
+                .join(opts.scenario.output_stem(policy, opts.seed));
+            ["mcap", "mcap.run.json", "png", "svg"]
+                .map(|ext| PathBuf::from(format!("{}.{ext}", stem.display())))
+        })
+        .collect()
+}
+
 /// Run Ego-EAD, then Coop-EAD; `started` is told before each run, `finished` after
 /// it with its recording and diagram. A run stopped by a signal or a dead process is
 /// a [`crate::launch::Stopped`] error.
@@ -44,7 +59,7 @@ pub fn compare(
     for policy in Policy::ALL {
         let out = opts
             .out_dir
-            .join(format!("{}-{policy}-seed{}.mcap", s.stem, opts.seed));
+            .join(format!("{}.mcap", s.output_stem(policy, opts.seed)));
         started(policy);
         let mut run = RunOptions::of_scenario(s, policy, out);
         run.seed = opts.seed;

@@ -26,7 +26,7 @@ pub use lockstep::{Answerer, SlotState, Trip};
 pub use manifest::peak_rss_kb;
 pub use options::{
     DEFAULT_MAX_SIM_S, HALT_DECEL_MPS2, NodeFailure, RunOptions, Scenario, check_duration,
-    check_max_sim_s, check_out_dir, check_out_file, check_step,
+    check_fresh, check_max_sim_s, check_out_dir, check_out_file, check_step,
 };
 
 use crate::recording::writer::{Record, Recorder, RecorderLag, RunInfo};

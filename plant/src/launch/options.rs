@@ -45,6 +45,8 @@ pub struct Scenario {
     /// The channel's fault plan (ideal without a file).
     pub faults: FaultPlan,
     pub faults_source: String,
+    /// The fault plan file's stem, in output names (`None`: the ideal channel).
+    pub faults_stem: Option<String>,
 }
 
 impl Scenario {
@@ -61,6 +63,7 @@ impl Scenario {
             stem: stem.into(),
             faults: FaultPlan::ideal(),
             faults_source: "ideal channel".into(),
+            faults_stem: None,
         }
     }
 
@@ -85,8 +88,32 @@ impl Scenario {
             plan.check_cars(&ids, &p.display().to_string())?;
             s.faults = plan;
             s.faults_source = p.display().to_string();
+            s.faults_stem = p.file_stem().map(|s| s.to_string_lossy().into_owned());
         }
         Ok(s)
+    }
+
+    /// The name outputs of one run start with: fleet, policy, fault plan (if any),
+    /// seed (`paper-coop-urban-seed0`), so that runs of one fleet under different
+    /// faults never share a file.
+    pub fn output_stem(&self, policy: Policy, seed: u64) -> String {
+        match &self.faults_stem {
+            Some(f) => format!("{}-{policy}-{f}-seed{seed}", self.stem),
+            None => format!("{}-{policy}-seed{seed}", self.stem),
+        }
+    }
+}
+
+/// Outputs a command is about to write must not exist unless `--force` says to
+/// replace them: a result is never replaced silently. Checked before anything starts
+/// (exit 2), naming the first that exists.
+pub fn check_fresh(paths: &[PathBuf], force: bool) -> Result<(), BadArgument> {
+    match paths.iter().find(|p| p.exists()) {
+        Some(p) if !force => Err(BadArgument(format!(
+            "{} exists: pass --force to replace it, or choose another name",
+            p.display()
+        ))),
+        _ => Ok(()),
     }
 }
 
