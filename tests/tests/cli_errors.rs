@@ -336,3 +336,33 @@ fn an_existing_result_is_refused_without_force() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("exists"), "{err}");
 }
+
+/// A start-up that runs out of time says in one short line what it waited for (how
+/// many ports, the first few kinds) and which flag gives it longer; nothing is
+/// recorded. (`--startup-timeout-s` is set far below any start-up, so it cannot
+/// race the machine's load.)
+#[test]
+fn a_start_up_timeout_is_one_short_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.mcap");
+    let mut c = plant();
+    c.args(["run", "--quiet", "--startup-timeout-s", "0.000001", "--out"])
+        .arg(&out);
+    let o = run_with_timeout(c, Duration::from_secs(60));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let line = err.trim();
+    assert_eq!(line.lines().count(), 1, "{err}");
+    assert!(line.len() < 400, "{} chars: {line}", line.len());
+    assert!(
+        line.contains(" ports: ") && line.contains("--startup-timeout-s"),
+        "{line}"
+    );
+    assert!(!out.exists());
+    for bad in ["0", "-1", "nan"] {
+        let mut c = plant();
+        c.args(["run", "--quiet", "--answer-timeout-s", bad]);
+        let o = run_with_timeout(c, Duration::from_secs(30));
+        assert_eq!(o.status.code(), Some(2), "--answer-timeout-s {bad}");
+    }
+}

@@ -38,6 +38,12 @@ pub struct RunArgs {
     /// Print nothing while running (no progress bar).
     #[arg(long)]
     pub quiet: bool,
+    /// How long start-up may take until every process has its ports (s).
+    #[arg(long, default_value_t = launch::DEFAULT_STARTUP_TIMEOUT_S)]
+    pub startup_timeout_s: f64,
+    /// How long a live process may leave a tick unanswered before it counts as hung (s).
+    #[arg(long, default_value_t = launch::DEFAULT_ANSWER_TIMEOUT_S)]
+    pub answer_timeout_s: f64,
     /// Print the run's metrics (as `inspect metrics --json`) with the recording's and
     /// the manifest's paths as one JSON object on stdout, and nothing else there.
     #[arg(long)]
@@ -58,6 +64,8 @@ pub fn run(a: RunArgs) -> Result<()> {
     launch::check_step(a.step)?;
     launch::check_duration(a.duration)?;
     launch::check_max_sim_s(a.max_sim_s)?;
+    launch::check_seconds("--startup-timeout-s", a.startup_timeout_s)?;
+    launch::check_seconds("--answer-timeout-s", a.answer_timeout_s)?;
     let scenario = Scenario::load(a.fleet.as_deref(), a.faults.as_deref())?;
     let out = a.out.unwrap_or_else(|| {
         Path::new("recordings").join(format!("{}.mcap", scenario.output_stem(a.policy, a.seed)))
@@ -70,12 +78,20 @@ pub fn run(a: RunArgs) -> Result<()> {
     opts.step_s = a.step;
     opts.duration_s = a.duration;
     opts.max_sim_s = a.max_sim_s;
+    opts.startup_timeout_s = a.startup_timeout_s;
+    opts.answer_timeout_s = a.answer_timeout_s;
     opts.show_progress = !a.quiet;
     opts.on_node_failure = match a.on_node_failure {
         OnNodeFailure::Abort => NodeFailure::Abort,
         OnNodeFailure::Continue => NodeFailure::Continue,
     };
     let r = launch::run(opts)?;
+    if !a.quiet {
+        eprintln!(
+            "plant: reading the metrics back from {} ...",
+            r.recording.display()
+        );
+    }
     let m =
         plant::inspect::metrics::from_file(&r.recording).context("computing the run's metrics")?;
     if a.json {

@@ -30,9 +30,6 @@ use crate::world::{EventKind, PlantEvent, World};
 /// How long the plant waits for a tick's done before it checks its children.
 const DONE_POLL: Duration = Duration::from_millis(100);
 
-/// A child that has not answered for this long while alive is a failure.
-const DONE_TIMEOUT: Duration = Duration::from_secs(10);
-
 /// Where a car is in its trip, as the lockstep sees it. The RSU's slot is always
 /// `OnRoad`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -219,6 +216,9 @@ pub struct Lockstep {
     buf: TickBuffers,
     bsm_period: u64,
     on_node_failure: NodeFailure,
+    /// A child that has not answered a tick for this long while alive is a failure
+    /// (`--answer-timeout-s`).
+    answer_timeout: Duration,
     bare: bool,
     signal: Arc<AtomicUsize>,
     /// When a car's process exits, iceoryx2 in the plant updates the connections of
@@ -237,6 +237,7 @@ pub struct LockstepParts {
     pub children: Children,
     pub step_s: f64,
     pub on_node_failure: NodeFailure,
+    pub answer_timeout: Duration,
     pub bare: bool,
     pub signal: Arc<AtomicUsize>,
 }
@@ -252,6 +253,7 @@ impl Lockstep {
             children,
             step_s,
             on_node_failure,
+            answer_timeout,
             bare,
             signal,
         } = parts;
@@ -271,6 +273,7 @@ impl Lockstep {
             buf: TickBuffers::new(&services),
             bsm_period: shared::msg::bsm_period_ticks(step_s),
             on_node_failure,
+            answer_timeout,
             bare,
             signal,
             excused_until_k: 0,
@@ -372,11 +375,11 @@ impl Lockstep {
                 if self.node_failures(k, deaths, &mut remaining) {
                     return Ok(Barrier::Aborted);
                 }
-                if remaining > 0 && waited.elapsed() > DONE_TIMEOUT {
+                if remaining > 0 && waited.elapsed() > self.answer_timeout {
                     // A child alive but silent (stopped, stuck) fails as a dead one
                     // does: named, recorded, and the run ends (or goes on) by the
                     // same rule, with its manifest.
-                    let why = format!("no answer to tick {k} for {DONE_TIMEOUT:?}");
+                    let why = format!("no answer to tick {k} for {:?}", self.answer_timeout);
                     let hung: Vec<Death> = (0..slots)
                         .filter(|&slot| !self.answered[slot])
                         .filter_map(|slot| self.children.kill_hung(slot, &why))

@@ -62,17 +62,42 @@ pub fn peak_rss_kb(pid: u32) -> Option<u64> {
         .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
 }
 
-/// The progress bar of a run: trips done of `cars`, and the sim time.
-pub fn progress_bar(show: bool, cars: usize) -> Option<indicatif::ProgressBar> {
+/// The run's progress by sim time: a bar to `duration_s` with its ETA when the run
+/// has a duration, else a running count (a run ends when its last trip does, which
+/// nobody knows in advance). Its position is in ticks; the message says sim time,
+/// the speed and the trips done.
+pub fn progress_bar(show: bool, duration_ticks: Option<u64>) -> Option<indicatif::ProgressBar> {
     if !show {
         return None;
     }
-    let pb = indicatif::ProgressBar::new(cars as u64);
+    let (pb, template) = match duration_ticks {
+        Some(n) => (
+            indicatif::ProgressBar::new(n),
+            "{spinner} [{elapsed_precise}] {bar:30} {percent:>3}% eta {eta}, {msg}",
+        ),
+        None => (
+            indicatif::ProgressBar::no_length(),
+            "{spinner} [{elapsed_precise}] {msg}",
+        ),
+    };
     pb.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} trips done, {msg}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        indicatif::ProgressStyle::with_template(template)
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     Some(pb)
+}
+
+/// A spinner for start-up (`processes` started, their ports connecting), on stderr.
+pub fn startup_spinner(show: bool, processes: usize) -> Option<indicatif::ProgressBar> {
+    if !show {
+        return None;
+    }
+    let s = indicatif::ProgressBar::new_spinner();
+    s.set_style(
+        indicatif::ProgressStyle::with_template(&format!(
+            "{{spinner}} [{{elapsed_precise}}] starting {processes} processes: {{msg}}"
+        ))
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+    );
+    Some(s)
 }

@@ -25,8 +25,9 @@ pub use crate::BadArgument;
 pub use lockstep::{Answerer, SlotState, Trip};
 pub use manifest::peak_rss_kb;
 pub use options::{
-    DEFAULT_MAX_SIM_S, HALT_DECEL_MPS2, NodeFailure, RunOptions, Scenario, check_duration,
-    check_fresh, check_max_sim_s, check_out_dir, check_out_file, check_step,
+    DEFAULT_ANSWER_TIMEOUT_S, DEFAULT_MAX_SIM_S, DEFAULT_STARTUP_TIMEOUT_S, HALT_DECEL_MPS2,
+    NodeFailure, RunOptions, Scenario, check_duration, check_fresh, check_max_sim_s, check_out_dir,
+    check_out_file, check_seconds, check_step,
 };
 
 use crate::recording::writer::{Record, Recorder, RecorderLag, RunInfo};
@@ -143,9 +144,22 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         bare: opts.bare,
     };
     let mut children = Children::spawn(&child_args, &ids, size.rsu_slot())?;
+    let startup = manifest::startup_spinner(opts.show_progress, ids.len() + 1);
     services
-        .wait_until_connected(Duration::from_secs(30), || children.check_alive())
-        .context("starting the run")?;
+        .wait_until_connected(
+            Duration::from_secs_f64(opts.startup_timeout_s),
+            |connected, wanted| {
+                if let Some(s) = &startup {
+                    s.set_message(format!("{connected} of {wanted} ports connected"));
+                    s.tick();
+                }
+                children.check_alive()
+            },
+        )
+        .context("starting the run (--startup-timeout-s sets how long it may take)")?;
+    if let Some(s) = startup {
+        s.finish_and_clear();
+    }
     // Every node and port exists now: no other user may read or write any of it.
     transport::restrict_domain_permissions(&d.run_id);
 
@@ -174,6 +188,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         children,
         step_s: opts.step_s,
         on_node_failure: opts.on_node_failure,
+        answer_timeout: Duration::from_secs_f64(opts.answer_timeout_s),
         bare: opts.bare,
         signal,
     });
@@ -234,7 +249,8 @@ fn make_domain(opts: &RunOptions) -> Result<RunDomain> {
 fn run_loop(opts: &RunOptions, run_id: &str, mut ls: Lockstep) -> Result<RunResult> {
     let step_s = opts.step_s;
     let max_k = (opts.duration_s.unwrap_or(opts.max_sim_s) / step_s).round() as u64;
-    let progress = progress_bar(opts.show_progress, opts.fleet.cars.len());
+    let cars = opts.fleet.cars.len();
+    let progress = progress_bar(opts.show_progress, opts.duration_s.map(|_| max_k));
     let mut ending = Ending::Complete;
     let mut k: u64 = 0;
     // Allocated once: the loop itself must not allocate (Performance issue).
@@ -274,8 +290,13 @@ fn run_loop(opts: &RunOptions, run_id: &str, mut ls: Lockstep) -> Result<RunResu
         // The progress line is formatted once per 100 ticks (it allocates its text),
         // and only when shown.
         if let Some(pb) = progress.as_ref().filter(|_| k.is_multiple_of(100)) {
-            pb.set_position(ls.world.cars.iter().filter(|c| c.finished).count() as u64);
-            pb.set_message(format!("t = {:.1} s", k as f64 * step_s));
+            let done = ls.world.cars.iter().filter(|c| c.finished).count();
+            let sim_s = k as f64 * step_s;
+            let rate = sim_s / loop_started.elapsed().as_secs_f64().max(1e-9);
+            pb.set_position(k);
+            pb.set_message(format!(
+                "sim {sim_s:.1} s ({rate:.0}x real time), {done}/{cars} trips done"
+            ));
         }
         if ls.world.all_finished() || k >= max_k {
             break;

@@ -214,13 +214,25 @@ pub fn check_duration(duration_s: Option<f64>) -> Result<(), BadArgument> {
 /// car never finishes its trip (`--max-sim-s` sets it).
 pub const DEFAULT_MAX_SIM_S: f64 = 600.0;
 
+/// Default `--startup-timeout-s`: the 256-car fleet starts in about 75 s on this
+/// machine's 2 cores under load, so larger fleets need it raised.
+pub const DEFAULT_STARTUP_TIMEOUT_S: f64 = 30.0;
+/// Default `--answer-timeout-s`.
+pub const DEFAULT_ANSWER_TIMEOUT_S: f64 = 10.0;
+
 /// The sim-time limit is a positive number of seconds.
 pub fn check_max_sim_s(max_sim_s: f64) -> Result<(), BadArgument> {
-    if max_sim_s.is_finite() && max_sim_s > 0.0 {
+    check_seconds("--max-sim-s", max_sim_s)
+}
+
+/// A limit given in seconds (`flag` names it) is a positive, finite number, at most
+/// a day (a `Duration` of it must exist).
+pub fn check_seconds(flag: &str, s: f64) -> Result<(), BadArgument> {
+    if s.is_finite() && s > 0.0 && s <= 86_400.0 {
         Ok(())
     } else {
         Err(BadArgument(format!(
-            "--max-sim-s {max_sim_s}: must be a positive number of seconds"
+            "{flag} {s}: must be a positive number of seconds, at most 86400"
         )))
     }
 }
@@ -246,6 +258,11 @@ pub struct RunOptions {
     pub out: PathBuf,
     pub show_progress: bool,
     pub on_node_failure: NodeFailure,
+    /// How long start-up may take until every process has its ports (`--startup-timeout-s`).
+    pub startup_timeout_s: f64,
+    /// How long a live child may leave a tick unanswered before it counts as hung
+    /// (`--answer-timeout-s`).
+    pub answer_timeout_s: f64,
     /// Benchmarks: `record` false runs without a recording; `bare` runs the lockstep
     /// barrier alone (children answer every tick at once, no physics, no channel).
     pub record: bool,
@@ -277,6 +294,8 @@ impl RunOptions {
             out,
             show_progress: false,
             on_node_failure: NodeFailure::Abort,
+            startup_timeout_s: DEFAULT_STARTUP_TIMEOUT_S,
+            answer_timeout_s: DEFAULT_ANSWER_TIMEOUT_S,
             record: true,
             bare: false,
             time_ticks: false,

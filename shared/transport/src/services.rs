@@ -270,41 +270,44 @@ impl RunServices {
 
     /// Block until every port of a full run exists, so the first tick reaches
     /// everyone (iceoryx2 stores nothing for a listener or subscriber that does not
-    /// exist yet). `alive` is polled so a child that died during start-up ends the wait.
+    /// exist yet). `alive` is polled with the ports connected so far (and of how
+    /// many), so a child that died during start-up ends the wait and a caller can
+    /// show progress.
     pub fn wait_until_connected(
         &self,
         timeout: Duration,
-        mut alive: impl FnMut() -> Result<(), String>,
+        mut alive: impl FnMut(usize, usize) -> Result<(), String>,
     ) -> Result<(), TransportError> {
         let started = Instant::now();
         loop {
-            let missing = self.missing_ports();
-            if missing.is_empty() {
+            let ports = self.ports();
+            if ports.missing.is_empty() {
                 return Ok(());
             }
-            if let Err(why) = alive() {
+            let stop = match alive(ports.connected, ports.wanted) {
+                Err(why) => Some(format!(" ({why})")),
+                Ok(()) if started.elapsed() > timeout => Some(String::new()),
+                Ok(()) => None,
+            };
+            if let Some(why) = stop {
                 return Err(TransportError::Barrier {
                     waited_s: started.elapsed().as_secs_f64(),
-                    missing: format!("{} ({why})", missing.join(", ")),
-                });
-            }
-            if started.elapsed() > timeout {
-                return Err(TransportError::Barrier {
-                    waited_s: started.elapsed().as_secs_f64(),
-                    missing: missing.join(", "),
+                    missing: format!("{}{why}", ports.short()),
                 });
             }
             std::thread::sleep(Duration::from_millis(2));
         }
     }
 
-    fn missing_ports(&self) -> Vec<String> {
+    fn ports(&self) -> PortCount {
         let n = self.size.vehicles;
         let kids = self.size.children();
-        let mut missing = Vec::new();
+        let mut count = PortCount::default();
         let mut need = |what: &str, have: usize, want: usize| {
+            count.connected += have.min(want);
+            count.wanted += want;
             if have < want {
-                missing.push(format!("{what} {have}/{want}"));
+                count.missing.push(format!("{what} {have}/{want}"));
             }
         };
         need(
@@ -374,7 +377,37 @@ impl RunServices {
                 1,
             );
         }
-        missing
+        count
+    }
+}
+
+/// The ports of a run that exist, of how many, and which kinds still lack some.
+#[derive(Debug, Default)]
+struct PortCount {
+    connected: usize,
+    wanted: usize,
+    missing: Vec<String>,
+}
+
+impl PortCount {
+    /// Most kinds of port a start-up error names: a 1000-car run lacks a thousand
+    /// `sensed` subscribers, and one line must stay readable.
+    const NAMED: usize = 4;
+
+    /// One short line: how many ports are missing, and the first few kinds.
+    fn short(&self) -> String {
+        let more = self.missing.len().saturating_sub(Self::NAMED);
+        let named = self.missing[..self.missing.len().min(Self::NAMED)].join(", ");
+        let tail = if more > 0 {
+            format!(" and {more} more")
+        } else {
+            String::new()
+        };
+        format!(
+            "{} of {} ports: {named}{tail}",
+            self.wanted - self.connected,
+            self.wanted
+        )
     }
 }
 
