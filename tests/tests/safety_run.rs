@@ -163,6 +163,26 @@ fn a_run_that_cannot_finish_exits_3_and_names_the_cars() {
         .filter(|v| v["finished"] == false)
         .count();
     assert!(unfinished >= 1, "{}", m["totals"]);
+    // The means per car are over the finished trips (an unfinished trip's energy is
+    // a part of a trip), and the table says so.
+    let finished: Vec<f64> = m["vehicles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|v| v["finished"] == true)
+        .map(|v| v["energy_kj"].as_f64().unwrap())
+        .collect();
+    assert!(!finished.is_empty(), "{}", m["totals"]);
+    let mean = finished.iter().sum::<f64>() / finished.len() as f64;
+    assert!(
+        (m["totals"]["energy_kj"].as_f64().unwrap() - mean).abs() < 1e-6,
+        "{}",
+        m["totals"]
+    );
+    assert!(
+        stdout.contains(&format!("per car (the {} finished trips)", finished.len())),
+        "{stdout}"
+    );
     let mut c = plant();
     c.args(["inspect", "summary", "--json"]).arg(&out);
     let s: serde_json::Value = serde_json::from_slice(&run_with_timeout(c, LIMIT).stdout).unwrap();

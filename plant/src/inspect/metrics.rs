@@ -78,7 +78,8 @@ pub struct Totals {
     /// Times a car stood or crawled past the stop line for 10 s (blocking it).
     pub stalled_past_line: u32,
     pub min_gap_m: Option<f64>,
-    /// Means per vehicle.
+    /// Means per vehicle, over the finished trips (an unfinished trip's energy is a
+    /// part of a trip); over every vehicle when none finished.
     pub energy_kj: f64,
     pub tractive_energy_kj: f64,
     pub fuel_g: f64,
@@ -582,9 +583,11 @@ fn percentile_ticks(hist: &BTreeMap<u64, u64>, q: f64) -> u64 {
 
 /// The fleet's totals: cars through the first green, safety figures, means per car.
 fn totals_of(vehicles: &[VehicleMetrics], collisions: u32, red: u32, stalled: u32) -> Totals {
-    let n = vehicles.len().max(1) as f64;
     let fold_max = |g: fn(&VehicleMetrics) -> f64| vehicles.iter().map(g).fold(0.0, f64::max);
-    let mean = |g: fn(&VehicleMetrics) -> f64| vehicles.iter().map(g).sum::<f64>() / n;
+    let any_finished = vehicles.iter().any(|v| v.finished);
+    let counted = || vehicles.iter().filter(move |v| v.finished || !any_finished);
+    let n = counted().count().max(1) as f64;
+    let mean = |g: fn(&VehicleMetrics) -> f64| counted().map(g).sum::<f64>() / n;
     Totals {
         crossed_first_green: vehicles.iter().filter(|v| v.green_index == Some(0)).count() as u32,
         crossed_in_yellow: vehicles.iter().filter(|v| v.crossed_in_yellow).count() as u32,
@@ -642,7 +645,7 @@ pub fn table(m: &Metrics) -> String {
     s.push_str(&format!(
         "first green: {} cars ({} in yellow)  collisions: {}  red-light violations: {}  \
          min gap: {}  max speed: {:.2} m/s  max |a|: {:.2} m/s^2\n\
-         per car: fuel energy {:.1} kJ  CO2 {:.1} g  wheel energy {:.1} kJ\n",
+         per car{}: fuel energy {:.1} kJ  CO2 {:.1} g  wheel energy {:.1} kJ\n",
         t.crossed_first_green,
         t.crossed_in_yellow,
         t.collisions,
@@ -650,6 +653,11 @@ pub fn table(m: &Metrics) -> String {
         t.min_gap_m.map_or("-".into(), |g| format!("{g:.2} m")),
         t.max_speed_mps,
         t.max_abs_accel_mps2,
+        if t.unfinished > 0 && t.finished > 0 {
+            format!(" (the {} finished trips)", t.finished)
+        } else {
+            String::new()
+        },
         t.energy_kj,
         t.co2_g,
         t.tractive_energy_kj,
