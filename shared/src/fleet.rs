@@ -141,7 +141,13 @@ impl Fleet {
                 flow: None,
             })
             .collect();
-        let first_id = self.cars.iter().map(|c| c.id + 1).max().unwrap_or(1);
+        // Validation keeps every id below RSU_ID, so this cannot overflow.
+        let first_id = self
+            .cars
+            .iter()
+            .map(|c| c.id.saturating_add(1))
+            .max()
+            .unwrap_or(1);
         out.extend(flow_releases(&self.flows, &self.road, seed, first_id));
         out
     }
@@ -360,7 +366,8 @@ impl Checker<'_> {
         let raw_flows = raw.flow.as_deref().unwrap_or(&[]);
         let cars = self.cars(&raw, &road, &defaults, defaults_ok, !raw_flows.is_empty());
         let entry = raw.road.entry_distance_m.as_ref();
-        let flows = self.flows(raw_flows, &road, entry, &defaults, cars.len());
+        let first_id = cars.iter().map(|c| u64::from(c.id) + 1).max().unwrap_or(1);
+        let flows = self.flows(raw_flows, &road, entry, &defaults, cars.len(), first_id);
         Fleet {
             road,
             intersections,
@@ -498,6 +505,9 @@ impl Checker<'_> {
                 let message = format!(
                     "car id {id} is used twice (also by car[{first}] at line {line}): ids must be unique"
                 );
+                self.fail(Some(rc.id.span()), &format!("car[{i}].id"), message);
+            } else if id == crate::msg::RSU_ID {
+                let message = format!("car id {id} is the RSU's id on the air: give another");
                 self.fail(Some(rc.id.span()), &format!("car[{i}].id"), message);
             }
             let lane_name = rc.lane.get_ref();

@@ -248,10 +248,9 @@ fn an_unwritable_output_is_refused_before_the_run() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(message), "{args:?}: {err}");
-        assert!(
-            err.contains(&file.display().to_string()) || err.contains("folder"),
-            "{err}"
-        );
+        // The message names the path as given.
+        let given = args.last().unwrap().to_string_lossy();
+        assert!(err.contains(&*given), "{err}");
     }
     let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
     assert_eq!(left.len(), 1, "{left:?}");

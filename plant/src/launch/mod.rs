@@ -156,7 +156,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
                 children.check_alive()
             },
         )
-        .context("starting the run (--startup-timeout-s sets how long it may take)")?;
+        .context("starting the run (`plant run --startup-timeout-s` sets how long it may take)")?;
     if let Some(s) = startup {
         s.finish_and_clear();
     }

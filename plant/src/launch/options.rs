@@ -214,8 +214,8 @@ pub fn check_duration(duration_s: Option<f64>) -> Result<(), BadArgument> {
 /// car never finishes its trip (`--max-sim-s` sets it).
 pub const DEFAULT_MAX_SIM_S: f64 = 600.0;
 
-/// Default `--startup-timeout-s`: the 256-car fleet starts in about 75 s on this
-/// machine's 2 cores under load, so larger fleets need it raised.
+/// Default `--startup-timeout-s`: the paper fleet starts in well under a second;
+/// a 256-car fleet took about 75 s on this machine's 2 cores and needs it raised.
 pub const DEFAULT_STARTUP_TIMEOUT_S: f64 = 30.0;
 /// Default `--answer-timeout-s`.
 pub const DEFAULT_ANSWER_TIMEOUT_S: f64 = 10.0;

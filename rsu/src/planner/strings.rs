@@ -39,46 +39,16 @@ pub(super) fn resequence_at_string_speed(
         let Some(li) = candidates.iter().position(|(c, _)| c.id == leader) else {
             break;
         };
-        let (lc, _) = &candidates[li];
-        let limits = Limits {
-            v_max_mps: params.v_lim_mps,
-            a_max_mps2: lc.a_max_mps2,
-            d_max_mps2: lc.d_max_mps2,
-            jerk_max_mps3: lc.jerk_max_mps3,
-        };
-        // (A standing leader departs too: a profile must leave the line moving. With
-        // its speed of 0 as the departure the plan failed, and the string was taken
-        // to cross at the speed limit, which no car behind a standing queue can.)
-        // A leader that changes lanes first does so at constant speed, and plans its
-        // approach once in its lane: planned from now, its approach speed came out
-        // 0.9 m/s above the one it drove (a generated fleet, 3 s lane change), and
-        // every headway of its string 0.15 s short.
-        let (t0_s, d0_m) = if slots[li].lane != lc.lane {
-            (
-                now_s + params.lane_change_s,
-                lc.d0_m - lc.v_mps * params.lane_change_s,
-            )
-        } else {
-            (now_s, lc.d0_m)
-        };
-        let v_string = ApproachProfile::plan(
-            t0_s,
-            d0_m,
-            lc.v_mps,
-            slots[li].t_arr_s,
-            lc.v_mps.max(shared::profile::MIN_APPROACH_SPEED_MPS),
-            &limits,
-        )
-        .map_or(params.v_lim_mps, |p| p.approach_speed_mps());
+        let v_string = string_speed(now_s, &candidates[li].0, &slots[li], params);
         if round == 0 && is_slow_string(v_string) {
             // Too slow to cross as a string at one speed: the cluster leaves as a
             // queue does, the lanes and order as sequenced.
-            time_discharge(&mut slots, &seq_cars, v_string, window_end_s, params);
+            time_discharge(&mut slots, &seq_cars, v_string, params);
             return (slots, params.headway_s, true);
         }
         if round == 0 && candidates.iter().any(|(c, _)| is_slow_string(c.v_mps)) {
             let mut q = slots.clone();
-            time_discharge(&mut q, &seq_cars, v_string, window_end_s, params);
+            time_discharge(&mut q, &seq_cars, v_string, params);
             as_queue = Some(q);
         }
         // A string that crosses at one speed below the one that keeps the minimum
@@ -128,8 +98,9 @@ pub(super) fn resequence_at_string_speed(
         }
     }
     // A string whose cars are still slow behind a moving leader (a queue starting
-    // up: some car of it below the queue speed) cannot close up at one speed: the rounds push its leader, then every car,
-    // later, and the cut moves them to the next green. Timed as the queue it is, more
+    // up: some car of it below the queue speed) cannot close up at one speed: the
+    // rounds push its leader, then every car, later, and the cut moves them to the
+    // next green. Timed as the queue it is, more
     // of them pass. The one-speed string is kept unless the queue passes more cars
     // in the green. (A 40-car fleet whose RSU was down from 22 s to 32 s, green from
     // 30 s: replanned at 36 s with every string crawling behind its leader, the
@@ -143,9 +114,44 @@ pub(super) fn resequence_at_string_speed(
     (slots, headway_s, false)
 }
 
+/// The speed at which a cluster whose leader is `lc`, in `slot`, crosses: its
+/// leader's approach speed for its planned arrival.
+fn string_speed(now_s: f64, lc: &CarObs, slot: &Slot, params: &PlanParams) -> f64 {
+    let limits = Limits {
+        v_max_mps: params.v_lim_mps,
+        a_max_mps2: lc.a_max_mps2,
+        d_max_mps2: lc.d_max_mps2,
+        jerk_max_mps3: lc.jerk_max_mps3,
+    };
+    // (A standing leader departs too: a profile must leave the line moving. With
+    // its speed of 0 as the departure the plan failed, and the string was taken
+    // to cross at the speed limit, which no car behind a standing queue can.)
+    // A leader that changes lanes first does so at constant speed, and plans its
+    // approach once in its lane: planned from now, its approach speed came out
+    // 0.9 m/s above the one it drove (a generated fleet, 3 s lane change), and
+    // every headway of its string 0.15 s short.
+    let (t0_s, d0_m) = if slot.lane != lc.lane {
+        (
+            now_s + params.lane_change_s,
+            lc.d0_m - lc.v_mps * params.lane_change_s,
+        )
+    } else {
+        (now_s, lc.d0_m)
+    };
+    ApproachProfile::plan(
+        t0_s,
+        d0_m,
+        lc.v_mps,
+        slot.t_arr_s,
+        lc.v_mps.max(shared::profile::MIN_APPROACH_SPEED_MPS),
+        &limits,
+    )
+    .map_or(params.v_lim_mps, |p| p.approach_speed_mps())
+}
+
 /// How many of `slots` pass before `window_end_s`: in every lane, the cars in
-/// sequence up to the first planned after it (those behind that one wait too,
-/// whatever their slots say: [`time_discharge`] leaves them untimed).
+/// sequence up to the first planned after it (a car behind that one in the lane
+/// waits too, whatever its slot says).
 fn passing_in_green(slots: &[Slot], window_end_s: f64) -> usize {
     let lanes = slots.iter().map(|s| s.lane + 1).max().unwrap_or(0);
     (0..lanes)
@@ -167,14 +173,12 @@ fn passing_in_green(slots: &[Slot], window_end_s: f64) -> usize {
 /// keeps its slot and crosses at about `v_first_mps` (the cluster leader's approach
 /// speed), and every car after it crosses once the car ahead has departed a safe
 /// spacing past the line ([`discharge_step`]), or at its own release if that is
-/// later. Cars planned after `window_end_s` are the lane's tail, left to the cut.
-pub fn time_discharge(
-    slots: &mut [Slot],
-    cars: &[SeqCar],
-    v_first_mps: f64,
-    window_end_s: f64,
-    params: &PlanParams,
-) {
+/// later. Every car of a lane is timed, those past the green's end too: they are the
+/// lane's tail, left to the cut. (Timing stopped at the first car past the end once,
+/// and the cars behind it kept their arrivals from before, inside the green and too
+/// close behind it; the cut, which moves a car behind a cut one only in the lane
+/// the cut one is in now, kept one such car behind a cut lane changer.)
+pub fn time_discharge(slots: &mut [Slot], cars: &[SeqCar], v_first_mps: f64, params: &PlanParams) {
     let lanes = slots.iter().map(|s| s.lane + 1).max().unwrap_or(0);
     for lane in 0..lanes {
         let mut order: Vec<usize> = (0..slots.len())
@@ -199,9 +203,6 @@ pub fn time_discharge(
             };
             slots[i].t_arr_s = t;
             ahead = Some((t, v));
-            if t > window_end_s + GreenWindow::EPS_S {
-                break;
-            }
         }
     }
 }

@@ -134,7 +134,9 @@ fn a_queue_starting_up_behind_a_moving_leader_leaves_as_a_discharge() {
 }
 
 /// Among cruising cars the one-speed string stands: the queue timing is only an
-/// alternative where some car of the cluster is as slow as a queue.
+/// alternative where some car of the cluster is as slow as a queue. The paper fleet
+/// with its last car at a crawl builds the alternative, and its first green still
+/// takes the cars the paper fleet's does but for, at most, the crawler.
 #[test]
 fn cruising_cars_cross_as_a_one_speed_string() {
     let p = PlanParams {
@@ -142,13 +144,25 @@ fn cruising_cars_cross_as_a_one_speed_string() {
         ..paper_params()
     };
     let f = Fleet::paper();
-    let clusters = plan_clusters(
-        0.0,
-        &paper_cars(),
-        &f.signal().green_windows_from(0.0, 2),
-        &p,
-    );
+    let windows = f.signal().green_windows_from(0.0, 2);
+    let clusters = plan_clusters(0.0, &paper_cars(), &windows, &p);
     assert!(clusters.iter().all(|c| !c.discharge), "{clusters:?}");
+    let first = |cs: &[Cluster]| {
+        cs.iter()
+            .find(|c| c.window.index == 0)
+            .map_or(0, |c| c.slots.len())
+    };
+    let mut cars = paper_cars();
+    let crawler = cars
+        .iter_mut()
+        .max_by(|a, b| a.d0_m.total_cmp(&b.d0_m))
+        .unwrap();
+    crawler.v_mps = 2.0;
+    let with_crawler = plan_clusters(0.0, &cars, &windows, &p);
+    assert!(
+        first(&with_crawler) + 1 >= first(&clusters),
+        "{with_crawler:?}"
+    );
 }
 
 #[test]

@@ -63,6 +63,11 @@ impl Flow {
     }
 }
 
+/// The ids flows may give: up to the RSU's id (`crate::msg::RSU_ID`), exclusive.
+pub(super) fn ids_fit(first_id: u64, releases: f64) -> bool {
+    first_id as f64 + releases < crate::msg::RSU_ID as f64
+}
+
 /// One car entering the scenario.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Release {
@@ -129,7 +134,8 @@ pub fn flow_releases(flows: &[Flow], road: &Road, seed: u64, first_id: u32) -> V
             .then(a.flow.cmp(&b.flow))
     });
     for (i, r) in out.iter_mut().enumerate() {
-        r.id = first_id + i as u32;
+        // Validation keeps first_id + the bound on releases below RSU_ID.
+        r.id = first_id.saturating_add(i as u32);
     }
     out
 }
@@ -203,6 +209,7 @@ impl Checker<'_> {
         entry: Option<&Spanned<f64>>,
         defaults: &VehicleParams,
         explicit_cars: usize,
+        first_id: u64,
     ) -> Vec<Flow> {
         let mut flows = Vec::with_capacity(raw.len());
         let mut total = explicit_cars as f64;
@@ -272,12 +279,24 @@ impl Checker<'_> {
                 params,
             };
             // A Poisson flow can release more than its mean: bound it at four times.
+            // (Valid inputs can still overflow to infinity, `to_s = 1e308`: that is
+            // over the bound too, and so is a NaN; the test is never skipped.)
+            let inputs_ok = vph.is_finite() && vph > 0.0 && to_s.is_finite() && to_s > from_s;
             let per_lane = flow.expected_per_lane();
             total += 4.0 * per_lane.max(0.0) * flow.lanes.len() as f64;
-            if per_lane.is_finite() && total > MAX_RELEASES as f64 {
+            if inputs_ok && (total.is_nan() || total > MAX_RELEASES as f64) {
                 let message = format!(
                     "the scenario would release up to {total:.0} vehicles, more than the \
                      {MAX_RELEASES} a run can hold: shorten the window or lower the rate"
+                );
+                self.fail(Some(rf.to_s.span()), &key("to_s"), message);
+            } else if inputs_ok && !ids_fit(first_id, total - explicit_cars as f64) {
+                let message = format!(
+                    "flow cars are numbered after the largest [[car]] id ({}), and up to \
+                     {total:.0} of them would reach the id reserved for the RSU ({}): \
+                     give the cars smaller ids",
+                    first_id - 1,
+                    crate::msg::RSU_ID
                 );
                 self.fail(Some(rf.to_s.span()), &key("to_s"), message);
             }

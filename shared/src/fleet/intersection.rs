@@ -24,7 +24,8 @@ pub const MAX_INTERSECTION_ID: u32 = 65_535;
 /// One signalized intersection of the road.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Intersection {
-    /// J2735 `IntersectionReferenceID.id`: in every SPaT, MAP and plan entry of its RSU.
+    /// J2735 `IntersectionReferenceID.id`: in every SPaT and MAP of its RSU (and in
+    /// its plan entries once the arterial runs one RSU per intersection).
     pub id: u32,
     /// Position of the stop line on the road axis, m.
     pub stop_line_m: f64,

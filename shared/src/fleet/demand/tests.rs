@@ -315,3 +315,41 @@ fn min_speed_above_max_speed_is_refused() {
     assert_eq!(e.key.as_deref(), Some("flow[0].speed_min_mps"), "{e}");
     assert!(e.message.contains("above speed_max_mps"), "{e}");
 }
+
+#[test]
+fn a_window_that_overflows_is_over_the_bound() {
+    assert_error(
+        "to_s = 600.0",
+        "to_s = 1e308",
+        "flow[0].to_s",
+        "a run can hold",
+    );
+}
+
+#[test]
+fn flow_ids_stay_below_the_rsu_id() {
+    let text = format!(
+        "{ARTERIAL}\n[[car]]\nid = 4294967000\nlane = \"a\"\nspeed_mps = 10.0\ndistance_m = 200.0\n"
+    );
+    let e = error_of(&text);
+    assert_eq!(e.key.as_deref(), Some("flow[0].to_s"), "{e}");
+    assert!(e.message.contains("reserved for the RSU"), "{e}");
+    let no_flow = &ARTERIAL[..ARTERIAL.find("[[flow]]").unwrap()];
+    let text = format!(
+        "{no_flow}[[car]]\nid = 4294967295\nlane = \"a\"\nspeed_mps = 10.0\ndistance_m = 200.0\n"
+    );
+    let e = error_of(&text);
+    assert_eq!(e.key.as_deref(), Some("car[0].id"), "{e}");
+}
+
+#[test]
+fn a_release_held_back_may_enter_after_the_window() {
+    // Every release is wanted inside the window; one the minimum headway held back
+    // enters after it was wanted, and may enter after the window's end.
+    let mut f = arterial();
+    f.flows[0].to_s = 60.0;
+    for r in f.releases(1) {
+        assert!(r.wanted_s < 60.0, "{r:?}");
+        assert!(r.t_s >= r.wanted_s, "{r:?}");
+    }
+}
