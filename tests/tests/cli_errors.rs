@@ -174,16 +174,59 @@ fn missing_sibling_binary_is_a_clear_error() {
     let lonely = dir.path().join("plant");
     std::fs::copy(bin_dir().join("plant"), &lonely).unwrap();
     let mut c = std::process::Command::new(&lonely);
-    c.args(["run", "--quiet", "--out"])
+    // A PATH without our binaries: the plant looks there after its own folder.
+    c.env("PATH", "/usr/bin:/bin")
+        .args(["run", "--quiet", "--out"])
         .arg(dir.path().join("x.mcap"));
     let out = run_with_timeout(c, Duration::from_secs(30));
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(
-        err.contains("rsu") && err.contains("cargo build --release"),
+        err.contains("rsu") && err.contains("cargo build --release") && err.contains("PATH"),
         "{err}"
     );
     assert!(!err.contains("panicked"), "{err}");
+}
+
+/// Installed apart (`cargo install` of each), the plant finds its children on PATH;
+/// one of another version is refused with both versions named, before anything
+/// starts.
+#[test]
+fn siblings_are_found_on_path_and_must_be_of_the_plant_version() {
+    let dir = tempfile::tempdir().unwrap();
+    let lonely = dir.path().join("plant");
+    std::fs::copy(bin_dir().join("plant"), &lonely).unwrap();
+    let path = format!("{}:/usr/bin:/bin", bin_dir().display());
+    let mut c = std::process::Command::new(&lonely);
+    c.env("PATH", &path)
+        .args(["run", "--quiet", "--duration", "0.5", "--out"])
+        .arg(dir.path().join("a.mcap"));
+    let out = run_with_timeout(c, Duration::from_secs(60));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    // An `rsu` of another version first on PATH.
+    let fake = dir.path().join("fake");
+    std::fs::create_dir(&fake).unwrap();
+    let rsu = fake.join("rsu");
+    std::fs::write(&rsu, "#!/bin/sh\necho rsu 9.9.9\n").unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&rsu, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let mut c = std::process::Command::new(&lonely);
+    c.env("PATH", format!("{}:{path}", fake.display()))
+        .args(["run", "--quiet", "--duration", "0.5", "--out"])
+        .arg(dir.path().join("b.mcap"));
+    let out = run_with_timeout(c, Duration::from_secs(60));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("version 9.9.9") && err.contains(env!("CARGO_PKG_VERSION")),
+        "{err}"
+    );
+    assert!(!dir.path().join("b.mcap").exists());
 }
 
 fn run_faults(text: &str) -> (std::process::Output, String) {

@@ -225,25 +225,60 @@ fn die_with_the_plant(p: &mut Proc) {
     }
 }
 
-/// Both child binaries are where the plant expects them (before anything is started).
+/// Both child binaries are where the plant finds them, and of its own version
+/// (before anything is started).
 pub fn check_binaries() -> Result<()> {
-    sibling_binary("rsu")?;
-    sibling_binary("vehicle")?;
+    for name in ["rsu", "vehicle"] {
+        check_version(&sibling_binary(name)?, name)?;
+    }
     Ok(())
 }
 
+/// A child binary: next to the plant (a build's `target/release`, or the folder
+/// `cargo install` put all three in), or else the first on `PATH`.
 fn sibling_binary(name: &str) -> Result<PathBuf> {
     let exe = std::env::current_exe().context("locating the plant executable")?;
     let dir = exe
         .parent()
         .ok_or_else(|| anyhow!("the plant executable has no folder"))?;
-    let path = dir.join(name);
-    if !path.is_file() {
+    let next_to = dir.join(name);
+    if next_to.is_file() {
+        return Ok(next_to);
+    }
+    let on_path = std::env::var_os("PATH")
+        .iter()
+        .flat_map(std::env::split_paths)
+        .map(|d| d.join(name))
+        .find(|p| p.is_file());
+    on_path.ok_or_else(|| {
+        anyhow!(
+            "the `{name}` binary is neither next to plant ({}) nor on PATH; build all three \
+             with `cargo build --release` (the README's run command does), or install them \
+             with `cargo install --path rsu` and `--path vehicle` beside `--path plant`",
+            next_to.display()
+        )
+    })
+}
+
+/// A child of another version than the plant would speak another protocol: refused
+/// with both versions named (`<name> --version` prints `<name> <version>`).
+fn check_version(path: &Path, name: &str) -> Result<()> {
+    let out = std::process::Command::new(path)
+        .arg("--version")
+        .output()
+        .with_context(|| format!("running {} --version", path.display()))?;
+    let said = String::from_utf8_lossy(&out.stdout);
+    let version = said.trim().strip_prefix(name).map(str::trim);
+    let ours = env!("CARGO_PKG_VERSION");
+    if version != Some(ours) {
         bail!(
-            "the `{name}` binary is missing next to plant ({}); build all three with \
-             `cargo build --release` (the README's run command does)",
-            path.display()
+            "{} is {}, but plant is {ours}: install or build all three from one checkout",
+            path.display(),
+            version.map_or_else(
+                || format!("not a `{name}` (it said {:?})", said.trim()),
+                |v| format!("version {v}")
+            )
         );
     }
-    Ok(path)
+    Ok(())
 }
