@@ -262,7 +262,7 @@ impl CoopPlanner {
                 s.t_arr_s = s.t_arr_s.max(car.release_s);
             }
         }
-        crate::planner::time_discharge(&mut c.slots, &cars, 0.0, &self.params);
+        crate::planner::time_discharge(&mut c.slots, &cars, 0.0, c.window.end_s, &self.params);
         c.discharge = true;
     }
 

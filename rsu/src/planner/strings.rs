@@ -43,12 +43,12 @@ pub(super) fn resequence_at_string_speed(
         if round == 0 && is_slow_string(v_string) {
             // Too slow to cross as a string at one speed: the cluster leaves as a
             // queue does, the lanes and order as sequenced.
-            time_discharge(&mut slots, &seq_cars, v_string, params);
+            time_discharge(&mut slots, &seq_cars, v_string, window_end_s, params);
             return (slots, params.headway_s, true);
         }
         if round == 0 && candidates.iter().any(|(c, _)| is_slow_string(c.v_mps)) {
             let mut q = slots.clone();
-            time_discharge(&mut q, &seq_cars, v_string, params);
+            time_discharge(&mut q, &seq_cars, v_string, window_end_s, params);
             as_queue = Some(q);
         }
         // A string that crosses at one speed below the one that keeps the minimum
@@ -150,8 +150,8 @@ fn string_speed(now_s: f64, lc: &CarObs, slot: &Slot, params: &PlanParams) -> f6
 }
 
 /// How many of `slots` pass before `window_end_s`: in every lane, the cars in
-/// sequence up to the first planned after it (a car behind that one in the lane
-/// waits too, whatever its slot says).
+/// sequence up to the first planned after it (those behind that one wait too,
+/// whatever their slots say: [`time_discharge`] leaves them untimed).
 fn passing_in_green(slots: &[Slot], window_end_s: f64) -> usize {
     let lanes = slots.iter().map(|s| s.lane + 1).max().unwrap_or(0);
     (0..lanes)
@@ -173,12 +173,20 @@ fn passing_in_green(slots: &[Slot], window_end_s: f64) -> usize {
 /// keeps its slot and crosses at about `v_first_mps` (the cluster leader's approach
 /// speed), and every car after it crosses once the car ahead has departed a safe
 /// spacing past the line ([`discharge_step`]), or at its own release if that is
-/// later. Every car of a lane is timed, those past the green's end too: they are the
-/// lane's tail, left to the cut. (Timing stopped at the first car past the end once,
-/// and the cars behind it kept their arrivals from before, inside the green and too
-/// close behind it; the cut, which moves a car behind a cut one only in the lane
-/// the cut one is in now, kept one such car behind a cut lane changer.)
-pub fn time_discharge(slots: &mut [Slot], cars: &[SeqCar], v_first_mps: f64, params: &PlanParams) {
+/// later. Cars planned after `window_end_s` are the lane's tail, left to the cut:
+/// timing stops at the first of them, and the cars behind it keep their earlier
+/// slots. (Timing them all was tried: under 3 s bursts, seed 0, two paper-fleet
+/// trips then never ended, not yet traced; the stalled cluster's retiming in
+/// `coop.rs` keeps its tail without a cut. The cut moves a car behind a cut one
+/// only in the lane that one is in now, so one kept behind a cut lane changer can
+/// hold a stale slot: left for the planner-fidelity issue.)
+pub fn time_discharge(
+    slots: &mut [Slot],
+    cars: &[SeqCar],
+    v_first_mps: f64,
+    window_end_s: f64,
+    params: &PlanParams,
+) {
     let lanes = slots.iter().map(|s| s.lane + 1).max().unwrap_or(0);
     for lane in 0..lanes {
         let mut order: Vec<usize> = (0..slots.len())
@@ -203,6 +211,9 @@ pub fn time_discharge(slots: &mut [Slot], cars: &[SeqCar], v_first_mps: f64, par
             };
             slots[i].t_arr_s = t;
             ahead = Some((t, v));
+            if t > window_end_s + GreenWindow::EPS_S {
+                break;
+            }
         }
     }
 }
