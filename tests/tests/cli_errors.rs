@@ -135,14 +135,19 @@ fn missing_fleet_file_and_bad_arguments_are_exit_2() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--step"));
 
-    for cmd in ["run", "compare"] {
+    for (cmd, flag) in [
+        ("run", "--max-sim-s"),
+        ("compare", "--max-sim-s"),
+        ("compare", "--startup-timeout-s"),
+        ("compare", "--answer-timeout-s"),
+    ] {
         let mut c = plant();
-        c.args([cmd, "--max-sim-s", "0", "--quiet"]);
+        c.args([cmd, flag, "0", "--quiet"]);
         let out = run_with_timeout(c, Duration::from_secs(30));
         assert_eq!(out.status.code(), Some(2), "{cmd}");
         assert!(
-            String::from_utf8_lossy(&out.stderr).contains("--max-sim-s 0"),
-            "{cmd}"
+            String::from_utf8_lossy(&out.stderr).contains(&format!("{flag} 0")),
+            "{cmd} {flag}"
         );
     }
 

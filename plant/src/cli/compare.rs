@@ -21,9 +21,8 @@ pub struct CompareArgs {
     pub out_dir: PathBuf,
     #[arg(long, default_value_t = 0.01)]
     pub step: f64,
-    /// The longest sim time either run may take: a trip unfinished then is an error.
-    #[arg(long, default_value_t = launch::DEFAULT_MAX_SIM_S)]
-    pub max_sim_s: f64,
+    #[command(flatten)]
+    pub limits: super::LimitArgs,
     /// Replace the recordings and diagrams of an earlier comparison.
     #[arg(long)]
     pub force: bool,
@@ -38,14 +37,14 @@ pub struct CompareArgs {
 pub fn compare(a: CompareArgs) -> Result<()> {
     launch::check_step(a.step)?;
     launch::check_out_dir(&a.out_dir, "--out-dir")?;
-    launch::check_max_sim_s(a.max_sim_s)?;
+    let limits = a.limits.limits()?;
     let scenario = Scenario::load(a.fleet.as_deref(), a.faults.as_deref())?;
     let lanes = scenario.fleet.road.lanes.clone();
     let opts = CompareOptions {
         scenario,
         seed: a.seed,
         step_s: a.step,
-        max_sim_s: a.max_sim_s,
+        limits,
         out_dir: a.out_dir,
         show_progress: !a.quiet,
     };

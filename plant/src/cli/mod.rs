@@ -10,7 +10,35 @@ mod inspect;
 mod run;
 mod sweep;
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
+
+/// The limits of a run, the same flags on `run`, `compare` and `sweep`.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct LimitArgs {
+    /// Without --duration, the longest sim time a run may take: a trip unfinished
+    /// then is an error (exit 3, a trip_unfinished event per car).
+    #[arg(long, default_value_t = plant::launch::DEFAULT_MAX_SIM_S)]
+    pub max_sim_s: f64,
+    /// How long start-up may take until every process has its ports (s).
+    #[arg(long, default_value_t = plant::launch::DEFAULT_STARTUP_TIMEOUT_S)]
+    pub startup_timeout_s: f64,
+    /// How long a live process may leave a tick unanswered before it counts as hung (s).
+    #[arg(long, default_value_t = plant::launch::DEFAULT_ANSWER_TIMEOUT_S)]
+    pub answer_timeout_s: f64,
+}
+
+impl LimitArgs {
+    /// The limits, checked (exit 2 for a bad one).
+    pub fn limits(&self) -> Result<plant::launch::RunLimits, plant::BadArgument> {
+        let l = plant::launch::RunLimits {
+            max_sim_s: self.max_sim_s,
+            startup_timeout_s: self.startup_timeout_s,
+            answer_timeout_s: self.answer_timeout_s,
+        };
+        l.check()?;
+        Ok(l)
+    }
+}
 
 #[derive(Parser, Debug)]
 #[command(

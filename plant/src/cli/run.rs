@@ -31,19 +31,11 @@ pub struct RunArgs {
     /// Stop after this much sim time even if some trip has not ended.
     #[arg(long)]
     pub duration: Option<f64>,
-    /// Without --duration, the longest sim time the run may take: a trip unfinished
-    /// then is an error (exit 3, a trip_unfinished event per car).
-    #[arg(long, default_value_t = launch::DEFAULT_MAX_SIM_S)]
-    pub max_sim_s: f64,
+    #[command(flatten)]
+    pub limits: super::LimitArgs,
     /// Print nothing while running (no progress bar).
     #[arg(long)]
     pub quiet: bool,
-    /// How long start-up may take until every process has its ports (s).
-    #[arg(long, default_value_t = launch::DEFAULT_STARTUP_TIMEOUT_S)]
-    pub startup_timeout_s: f64,
-    /// How long a live process may leave a tick unanswered before it counts as hung (s).
-    #[arg(long, default_value_t = launch::DEFAULT_ANSWER_TIMEOUT_S)]
-    pub answer_timeout_s: f64,
     /// Print the run's metrics (as `inspect metrics --json`) with the recording's and
     /// the manifest's paths as one JSON object on stdout, and nothing else there.
     #[arg(long)]
@@ -63,9 +55,7 @@ pub enum OnNodeFailure {
 pub fn run(a: RunArgs) -> Result<()> {
     launch::check_step(a.step)?;
     launch::check_duration(a.duration)?;
-    launch::check_max_sim_s(a.max_sim_s)?;
-    launch::check_seconds("--startup-timeout-s", a.startup_timeout_s)?;
-    launch::check_seconds("--answer-timeout-s", a.answer_timeout_s)?;
+    let limits = a.limits.limits()?;
     let scenario = Scenario::load(a.fleet.as_deref(), a.faults.as_deref())?;
     let out = a.out.unwrap_or_else(|| {
         Path::new("recordings").join(format!("{}.mcap", scenario.output_stem(a.policy, a.seed)))
@@ -77,9 +67,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     opts.seed = a.seed;
     opts.step_s = a.step;
     opts.duration_s = a.duration;
-    opts.max_sim_s = a.max_sim_s;
-    opts.startup_timeout_s = a.startup_timeout_s;
-    opts.answer_timeout_s = a.answer_timeout_s;
+    limits.apply(&mut opts);
     opts.show_progress = !a.quiet;
     opts.on_node_failure = match a.on_node_failure {
         OnNodeFailure::Abort => NodeFailure::Abort,

@@ -29,10 +29,8 @@ pub struct SweepArgs {
     pub out: PathBuf,
     #[arg(long, default_value_t = 0.01)]
     pub step: f64,
-    /// The longest sim time a run may take: its unfinished trips then count as
-    /// unsafe in the results.
-    #[arg(long, default_value_t = launch::DEFAULT_MAX_SIM_S)]
-    pub max_sim_s: f64,
+    #[command(flatten)]
+    pub limits: super::LimitArgs,
     /// Runs at once (default: the number of cores).
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -50,7 +48,7 @@ pub enum SweepPolicy {
 pub fn sweep(a: SweepArgs) -> Result<()> {
     launch::check_step(a.step)?;
     launch::check_out_dir(&a.out, "--out")?;
-    launch::check_max_sim_s(a.max_sim_s)?;
+    let limits = a.limits.limits()?;
     if a.seeds == 0 {
         return Err(BadArgument("--seeds must be at least 1".into()).into());
     }
@@ -74,7 +72,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         seeds: a.seeds,
         policies,
         step_s: a.step,
-        max_sim_s: a.max_sim_s,
+        limits,
         out_dir: a.out,
         workers,
         show_progress: !a.quiet,

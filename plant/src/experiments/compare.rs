@@ -15,8 +15,8 @@ pub struct CompareOptions {
     pub scenario: Scenario,
     pub seed: u64,
     pub step_s: f64,
-    /// The sim-time limit of each run ([`RunOptions::max_sim_s`]).
-    pub max_sim_s: f64,
+    /// The limits of each run.
+    pub limits: crate::launch::RunLimits,
     /// Folder for the two recordings and their diagrams.
     pub out_dir: PathBuf,
     pub show_progress: bool,
@@ -64,7 +64,7 @@ pub fn compare(
         let mut run = RunOptions::of_scenario(s, policy, out);
         run.seed = opts.seed;
         run.step_s = opts.step_s;
-        run.max_sim_s = opts.max_sim_s;
+        opts.limits.apply(&mut run);
         run.show_progress = opts.show_progress;
         let r = crate::launch::run(run)?;
         if let Some(stopped) = r.ending.stopped() {

@@ -26,8 +26,8 @@ pub use lockstep::{Answerer, SlotState, Trip};
 pub use manifest::peak_rss_kb;
 pub use options::{
     DEFAULT_ANSWER_TIMEOUT_S, DEFAULT_MAX_SIM_S, DEFAULT_STARTUP_TIMEOUT_S, HALT_DECEL_MPS2,
-    NodeFailure, RunOptions, Scenario, check_duration, check_fresh, check_max_sim_s, check_out_dir,
-    check_out_file, check_seconds, check_step,
+    NodeFailure, RunLimits, RunOptions, Scenario, check_duration, check_fresh, check_max_sim_s,
+    check_out_dir, check_out_file, check_seconds, check_step,
 };
 
 use crate::recording::writer::{Record, Recorder, RecorderLag, RunInfo};
@@ -156,7 +156,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
                 children.check_alive()
             },
         )
-        .context("starting the run (`plant run --startup-timeout-s` sets how long it may take)")?;
+        .context("starting the run (--startup-timeout-s sets how long it may take)")?;
     if let Some(s) = startup {
         s.finish_and_clear();
     }

@@ -237,6 +237,40 @@ pub fn check_seconds(flag: &str, s: f64) -> Result<(), BadArgument> {
     }
 }
 
+/// The limits a user sets on a run (`--max-sim-s`, `--startup-timeout-s`,
+/// `--answer-timeout-s`), the same for `run`, `compare` and `sweep`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunLimits {
+    pub max_sim_s: f64,
+    pub startup_timeout_s: f64,
+    pub answer_timeout_s: f64,
+}
+
+impl Default for RunLimits {
+    fn default() -> Self {
+        Self {
+            max_sim_s: DEFAULT_MAX_SIM_S,
+            startup_timeout_s: DEFAULT_STARTUP_TIMEOUT_S,
+            answer_timeout_s: DEFAULT_ANSWER_TIMEOUT_S,
+        }
+    }
+}
+
+impl RunLimits {
+    /// Each limit a positive number of seconds, at most a day.
+    pub fn check(&self) -> Result<(), BadArgument> {
+        check_max_sim_s(self.max_sim_s)?;
+        check_seconds("--startup-timeout-s", self.startup_timeout_s)?;
+        check_seconds("--answer-timeout-s", self.answer_timeout_s)
+    }
+
+    pub fn apply(&self, run: &mut RunOptions) {
+        run.max_sim_s = self.max_sim_s;
+        run.startup_timeout_s = self.startup_timeout_s;
+        run.answer_timeout_s = self.answer_timeout_s;
+    }
+}
+
 /// Deceleration the plant holds on a car whose process died (m/s^2; the plant's
 /// bounds on deceleration and jerk apply).
 pub const HALT_DECEL_MPS2: f64 = 3.0;

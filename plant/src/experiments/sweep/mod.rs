@@ -99,8 +99,8 @@ pub struct SweepOptions {
     pub seeds: u64,
     pub policies: Vec<Policy>,
     pub step_s: f64,
-    /// The sim-time limit of every run ([`crate::launch::RunOptions::max_sim_s`]).
-    pub max_sim_s: f64,
+    /// The limits of every run.
+    pub limits: crate::launch::RunLimits,
     pub out_dir: PathBuf,
     pub workers: usize,
     pub show_progress: bool,
@@ -194,7 +194,7 @@ fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
     );
     run.seed = job.seed;
     run.step_s = opts.step_s;
-    run.max_sim_s = opts.max_sim_s;
+    opts.limits.apply(&mut run);
     let r = crate::launch::run(run)
         .with_context(|| format!("run {} ({})", job.index, settings.join(" ")))?;
     // A run that could not finish is a result of the grid (its metrics say how many
