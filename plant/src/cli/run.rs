@@ -61,7 +61,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         Path::new("recordings").join(format!("{}.mcap", scenario.output_stem(a.policy, a.seed)))
     });
     launch::check_out_file(&out)?;
-    let manifest = PathBuf::from(format!("{}.run.json", out.display()));
+    let manifest = plant::recording::writer::manifest_path(&out);
     launch::check_fresh(&[out.clone(), manifest], a.force)?;
     let mut opts = RunOptions::of_scenario(&scenario, a.policy, out);
     opts.seed = a.seed;

@@ -40,8 +40,10 @@ pub fn outputs(opts: &CompareOptions) -> Vec<PathBuf> {
             let stem = opts
                 .out_dir
                 .join(opts.scenario.output_stem(policy, opts.seed));
-            ["mcap", "mcap.run.json", "png", "svg"]
-                .map(|ext| PathBuf::from(format!("{}.{ext}", stem.display())))
+            let [recording, png, svg] = ["mcap", "png", "svg"]
+                .map(|ext| PathBuf::from(format!("{}.{ext}", stem.display())));
+            let manifest = crate::recording::writer::manifest_path(&recording);
+            [recording, manifest, png, svg]
         })
         .collect()
 }

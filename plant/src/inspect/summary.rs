@@ -358,7 +358,7 @@ fn scan(path: &Path, bytes: u64) -> Result<Summary> {
 
 /// Date, processes and run id from `<file>.run.json`, when it is beside the file.
 fn manifest(path: &Path, s: &mut Summary) {
-    let side = format!("{}.run.json", path.display());
+    let side = crate::recording::writer::manifest_path(path);
     let Ok(text) = std::fs::read_to_string(&side) else {
         return;
     };

@@ -23,7 +23,7 @@ pub fn write_manifest(
     speed: &LoopSpeed,
     lag: &RecorderLag,
 ) -> Result<PathBuf> {
-    let path = PathBuf::from(format!("{}.run.json", recording.display()));
+    let path = crate::recording::writer::manifest_path(recording);
     let mut procs = vec![serde_json::json!({"role": "plant", "pid": std::process::id()})];
     procs.extend(
         pids.iter()

@@ -26,8 +26,8 @@ pub use lockstep::{Answerer, SlotState, Trip};
 pub use manifest::peak_rss_kb;
 pub use options::{
     DEFAULT_ANSWER_TIMEOUT_S, DEFAULT_MAX_SIM_S, DEFAULT_STARTUP_TIMEOUT_S, HALT_DECEL_MPS2,
-    NodeFailure, RunLimits, RunOptions, Scenario, check_duration, check_fresh, check_max_sim_s,
-    check_out_dir, check_out_file, check_seconds, check_step,
+    NodeFailure, RunLimits, RunOptions, Scenario, check_duration, check_fresh, check_out_dir,
+    check_out_file, check_step,
 };
 
 use crate::recording::writer::{Record, Recorder, RecorderLag, RunInfo};

@@ -141,6 +141,12 @@ pub mod topic {
     }
 }
 
+/// The run's manifest beside a recording: `<recording>.run.json` (the one place that
+/// names it; the recording itself holds nothing that differs between identical runs).
+pub fn manifest_path(recording: &std::path::Path) -> std::path::PathBuf {
+    std::path::PathBuf::from(format!("{}.run.json", recording.display()))
+}
+
 /// Name of the metadata record holding the run's description.
 pub const RUN_METADATA: &str = "run";
 
