@@ -45,7 +45,13 @@ fn committed(c: &CarObs) -> bool {
 
 pub struct CoopPlanner {
     params: PlanParams,
+    /// J2735 id of the intersection planned for, in every entry.
+    intersection_id: u32,
     stop_line_m: f64,
+    /// The stop line of the intersection before this one on an arterial: a car is
+    /// this RSU's once its front is past it (it plans for the next signal after
+    /// crossing one). `NEG_INFINITY` for the first.
+    upstream_line_m: f64,
     /// Per car of the fleet: id, antenna to front bumper, and its limits.
     registry: Vec<(u32, f64, shared::fleet::VehicleParams)>,
     step_s: f64,
@@ -67,8 +73,11 @@ pub struct CoopPlanner {
 }
 
 impl CoopPlanner {
-    pub fn new(fleet: &Fleet, step_s: f64) -> Self {
+    /// The planner of intersection `index` of the fleet (0-based, in the order cars
+    /// reach them).
+    pub fn new(fleet: &Fleet, index: usize, step_s: f64) -> Self {
         let d = &fleet.defaults;
+        let at = &fleet.intersections[index];
         Self {
             params: PlanParams {
                 lanes: fleet.road.lanes.len(),
@@ -80,7 +89,11 @@ impl CoopPlanner {
                 lane_change_s: fleet.road.lane_change_s,
                 realistic: true,
             },
-            stop_line_m: fleet.stop_line_m(),
+            intersection_id: at.id,
+            stop_line_m: at.stop_line_m,
+            upstream_line_m: index
+                .checked_sub(1)
+                .map_or(f64::NEG_INFINITY, |u| fleet.intersections[u].stop_line_m),
             registry: {
                 let mut r: Vec<_> = fleet
                     .cars
@@ -117,6 +130,10 @@ impl CoopPlanner {
         let at = self.registry.binary_search_by_key(&b.id, |r| r.0).ok()?;
         let (_, l_f, p) = &self.registry[at];
         let age_s = (t_s - b.k as f64 * self.step_s).max(0.0);
+        // Still on the approach to the signal before ours: not ours to plan yet.
+        if b.x_m + l_f < self.upstream_line_m {
+            return None;
+        }
         Some(CarObs {
             id: b.id,
             lane: b.lane as usize,
@@ -302,7 +319,7 @@ impl CoopPlanner {
                     lane: s.lane as u8,
                     seq: s.seq.min(255) as u8,
                     discharge: c.discharge as u8,
-                    _pad: [0; 4],
+                    intersection_id: self.intersection_id,
                     planned_arrival_s: s.t_arr_s,
                     predecessor_arrival_s: pred_arrival,
                     cluster_last_arrival_s: last,
@@ -336,7 +353,7 @@ mod tests {
     #[test]
     fn plans_once_for_the_paper_fleet_then_rebroadcasts_each_second() {
         let fleet = Fleet::paper();
-        let mut p = CoopPlanner::new(&fleet, 0.01);
+        let mut p = CoopPlanner::new(&fleet, 0, 0.01);
         let windows = fleet.signal().green_windows_from(0.0, 3);
         let bsms = paper_bsms(&fleet);
         let mut out = Vec::new();
@@ -371,7 +388,7 @@ mod tests {
     #[test]
     fn a_stalled_cluster_is_timed_again_as_a_discharge() {
         let fleet = Fleet::paper();
-        let mut p = CoopPlanner::new(&fleet, 0.01);
+        let mut p = CoopPlanner::new(&fleet, 0, 0.01);
         let windows = fleet.signal().green_windows_from(0.0, 3);
         let mut bsms = paper_bsms(&fleet);
         let mut out = Vec::new();
@@ -416,7 +433,7 @@ mod tests {
     #[test]
     fn a_newcomer_triggers_a_new_plan() {
         let fleet = Fleet::paper();
-        let mut p = CoopPlanner::new(&fleet, 0.01);
+        let mut p = CoopPlanner::new(&fleet, 0, 0.01);
         let windows = fleet.signal().green_windows_from(0.0, 3);
         let bsms = paper_bsms(&fleet);
         let mut out = Vec::new();

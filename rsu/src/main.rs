@@ -7,7 +7,8 @@ use clap::Parser;
 use shared::channel::{self, Channel, HoldBuffer};
 use shared::faults::FaultPlan;
 use shared::fleet::Fleet;
-use shared::msg::{AirBsm, Bsm, Decision, Map, MsgClass, PlanEntry, RSU_ID, Spat, Tick, TxMeta};
+use shared::fleet::Intersection;
+use shared::msg::{AirBsm, Bsm, Decision, Map, MsgClass, PlanEntry, Spat, Tick, TxMeta};
 use shared::policy::Policy;
 use shared::radio::{Heard, RadioReceiver};
 use shared::signal::GreenWindow;
@@ -32,6 +33,10 @@ struct Args {
     step: f64,
     #[arg(long)]
     slot: usize,
+    /// Which of the fleet's intersections this RSU serves (0-based, in the order
+    /// cars reach them).
+    #[arg(long, default_value_t = 0)]
+    intersection: usize,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Fault plan (TOML) the plant validated; without it the channel is ideal.
@@ -54,10 +59,19 @@ fn main() -> Result<()> {
     transport::private_files_from_now_on();
     let args = Args::parse();
     let fleet = Fleet::from_file(&args.fleet).map_err(|e| anyhow!("{e}"))?;
+    if args.intersection >= fleet.intersections.len() {
+        return Err(anyhow!(
+            "--intersection {}: {} has {} intersection(s)",
+            args.intersection,
+            args.fleet.display(),
+            fleet.intersections.len()
+        ));
+    }
     let domain = Domain::new(&args.run_id)?;
-    let node = domain.node("rsu")?;
+    let node = domain.node(&format!("rsu_{}", args.intersection))?;
     let size = RunSize {
         vehicles: fleet.cars.len(),
+        rsus: fleet.intersections.len(),
     };
     let services = RunServices::build(&node, Role::Opener, size, &[])?;
     let ports = RsuPorts::open(&services)?;
@@ -69,8 +83,12 @@ fn main() -> Result<()> {
         Some(p) => FaultPlan::from_file(p).map_err(|e| anyhow!("{e}"))?,
         None => FaultPlan::ideal(),
     };
+    let report_name = match fleet.intersections.len() {
+        1 => "rsu".to_string(),
+        _ => format!("rsu_{}", args.intersection),
+    };
     let mut rsu = Rsu::new(&args, fleet, faults, ports);
-    let mut allocs = transport::alloc_count::TickAllocs::from_env("rsu");
+    let mut allocs = transport::alloc_count::TickAllocs::from_env(&report_name);
     // Stop tick or an orphaned child: leave the loop, drop the ports, exit.
     while let TickWait::Tick(tick) = lockstep.wait_tick()? {
         let replanned = rsu.tick(&tick)?;
@@ -114,11 +132,15 @@ impl RsuPorts {
 struct Rsu {
     ports: RsuPorts,
     fleet: Fleet,
+    /// The intersection it serves.
+    at: Intersection,
+    /// Its node id on the air (`shared::msg::rsu_id`).
+    id: u32,
     radio: RadioReceiver,
     /// Sorted car ids: who may send a BSM.
     senders: Vec<u32>,
     lanes: usize,
-    /// The RSU's antenna stands at the stop line.
+    /// Where the RSU's antenna stands (the fleet's `rsu_x_m`), and its id.
     air: TxMeta,
     planner: Option<rsu::coop::CoopPlanner>,
     bsm_period: u64,
@@ -139,28 +161,38 @@ struct Rsu {
 impl Rsu {
     fn new(args: &Args, fleet: Fleet, faults: FaultPlan, ports: RsuPorts) -> Self {
         let n = fleet.cars.len();
+        let at = fleet.intersections[args.intersection].clone();
+        let id = shared::msg::rsu_id(args.intersection);
         let max_latency_ticks = channel::latency_ticks(faults.max_latency_s(), args.step) as u64;
         let mut senders: Vec<u32> = fleet.cars.iter().map(|c| c.id).collect();
         senders.sort_unstable();
+        let size = RunSize {
+            vehicles: n,
+            rsus: fleet.intersections.len(),
+        };
         let radio = RadioReceiver::new(
-            RSU_ID,
-            Channel::new(faults, args.seed, args.step).with_rsu_range_m(fleet.first().rsu_range_m),
+            id,
+            Channel::new(faults, args.seed, args.step).with_rsu_ranges_m(fleet.rsu_ranges_m()),
             &senders,
             args.step,
         )
-        .with_decisions_per_tick(RunSize { vehicles: n }.decisions_per_tick());
+        .with_decisions_per_tick(size.decisions_per_tick());
         // SPaT goes out with the BSMs (receivers read both on the tick after).
         let bsm_period = shared::msg::bsm_period_ticks(args.step);
         let spat_period = bsm_period;
-        let planner =
-            (args.policy == Policy::Coop).then(|| rsu::coop::CoopPlanner::new(&fleet, args.step));
+        let planner = (args.policy == Policy::Coop)
+            .then(|| rsu::coop::CoopPlanner::new(&fleet, args.intersection, args.step));
         Self {
             ports,
             lanes: fleet.road.lanes.len(),
             air: TxMeta {
-                true_x_m: fleet.first().rsu_x_m,
+                true_x_m: at.rsu_x_m,
+                sender: id,
+                _pad: 0,
             },
             fleet,
+            at,
+            id,
             radio,
             senders,
             planner,
@@ -183,7 +215,7 @@ impl Rsu {
     fn tick(&mut self, tick: &Tick) -> Result<bool> {
         self.hear_bsms(tick.k)?;
         // A `malformed` fault on the RSU corrupts what it sends (fault injection).
-        let malformed = self.radio.channel().plan().malformed_at(RSU_ID, tick.t_s);
+        let malformed = self.radio.channel().plan().malformed_at(self.id, tick.t_s);
         self.broadcast_signal(tick, malformed)?;
         self.plan(tick, malformed)
     }
@@ -201,7 +233,7 @@ impl Rsu {
             })?;
         }
         let (radio, bsm_hold, senders) = (&mut self.radio, &mut self.bsm_hold, &self.senders);
-        let (rsu_x_m, lanes) = (self.air.true_x_m, self.lanes);
+        let (rsu_x_m, lanes, me) = (self.air.true_x_m, self.lanes, self.id);
         self.air_bsm.release_due(k, |(meta, b)| {
             let h = Heard {
                 class: MsgClass::Bsm,
@@ -212,7 +244,7 @@ impl Rsu {
                 receiver_true_x_m: rsu_x_m,
             };
             // Malformed: rejected before the channel, never planned from.
-            let valid = shared::radio::check_bsm(&b, senders, RSU_ID, lanes).is_ok();
+            let valid = shared::radio::check_bsm(&b, senders, me, lanes).is_ok();
             if let Some(due) = radio.hear(valid, &h) {
                 bsm_hold.hold(due, b);
             }
@@ -238,7 +270,7 @@ impl Rsu {
         let k = tick.k;
         if k.is_multiple_of(self.spat_period) {
             self.spat_cnt += 1;
-            let mut spat = rsu::spat_at(self.fleet.first(), k, tick.t_s, self.spat_cnt);
+            let mut spat = rsu::spat_at(&self.at, k, tick.t_s, self.spat_cnt);
             if malformed {
                 shared::radio::corrupt_spat(&mut spat, self.spat_cnt);
             }
@@ -246,7 +278,7 @@ impl Rsu {
         }
         if k.is_multiple_of(self.map_period) {
             self.map_cnt += 1;
-            let mut map = self.fleet.map_message(self.fleet.first(), k, self.map_cnt);
+            let mut map = self.fleet.map_message(&self.at, k, self.map_cnt);
             if malformed {
                 shared::radio::corrupt_map(&mut map, self.map_cnt);
             }
@@ -263,8 +295,8 @@ impl Rsu {
         };
         self.windows.clear();
         self.windows.extend(
-            self.fleet
-                .signal()
+            self.at
+                .signal
                 .green_windows_after(tick.t_s)
                 .take(WINDOWS_AHEAD),
         );

@@ -23,8 +23,8 @@
 //! The Gilbert-Elliott chain advances for *every* message of its link, even one that
 //! an earlier check already dropped, so the chain's state (and thus the burst pattern)
 //! does not depend on range, fading or scheduled faults, only on the link's message
-//! sequence. V2I is any reception whose sender or receiver is the RSU
-//! ([`RSU_ID`]); every other reception is V2V. Without a fault plan
+//! sequence. V2I is any reception whose sender or receiver is an RSU
+//! ([`crate::msg::is_rsu`]); every other reception is V2V. Without a fault plan
 //! ([`FaultPlan::ideal`]) every message is delivered after one 10 ms plant step.
 //!
 //! The format of fault plans and the models are documented in `fleets/faults/README.md`.
@@ -121,7 +121,7 @@ pub struct LinkStates {
 }
 
 impl LinkStates {
-    /// `senders`: every car id of the fleet and [`RSU_ID`].
+    /// `senders`: every car id of the fleet and every RSU's (`crate::msg::rsu_id`).
     pub fn new(senders: &[u32]) -> Self {
         let mut senders = senders.to_vec();
         senders.sort_unstable();
@@ -183,7 +183,9 @@ pub struct Channel {
     plan: FaultPlan,
     seed: u64,
     step_s: f64,
-    rsu_range_m: Option<f64>,
+    /// Per RSU, by its intersection index (`crate::msg::rsu_index`): how far its
+    /// radio reaches, if the scenario says.
+    rsu_ranges_m: Vec<Option<f64>>,
 }
 
 /// Independent random streams of one reception (the last word hashed).
@@ -202,16 +204,23 @@ impl Channel {
             plan,
             seed,
             step_s,
-            rsu_range_m: None,
+            rsu_ranges_m: Vec::new(),
         }
     }
 
-    /// The channel with the RSU's radio reaching `range_m` (the fleet's
-    /// `rsu_range_m`): a V2I message over a longer distance is out of range, like one
-    /// past the fault plan's `cutoff_v2i_m` (the shorter of the two cuts).
-    pub fn with_rsu_range_m(mut self, range_m: Option<f64>) -> Self {
-        self.rsu_range_m = range_m;
+    /// The channel with each RSU's radio reaching its range (the fleet's
+    /// `rsu_range_m` of each intersection, in fleet order): a V2I message over a
+    /// longer distance is out of range, like one past the fault plan's
+    /// `cutoff_v2i_m` (the shorter of the two cuts).
+    pub fn with_rsu_ranges_m(mut self, ranges_m: impl IntoIterator<Item = Option<f64>>) -> Self {
+        self.rsu_ranges_m = ranges_m.into_iter().collect();
         self
+    }
+
+    /// The radio range of the RSU at one end of V2I reception `rx`, if it has one.
+    fn rsu_range_m(&self, rx: &Reception) -> Option<f64> {
+        let rsu = crate::msg::rsu_index(rx.sender).or(crate::msg::rsu_index(rx.receiver))?;
+        self.rsu_ranges_m.get(rsu).copied().flatten()
     }
 
     pub fn plan(&self) -> &FaultPlan {
@@ -253,7 +262,7 @@ impl Channel {
         let v2i = rx.is_v2i();
         let range = &self.plan.range;
         let (range_m, cutoff_m) = if v2i {
-            let cut = match (range.cutoff_v2i_m, self.rsu_range_m) {
+            let cut = match (range.cutoff_v2i_m, self.rsu_range_m(rx)) {
                 (Some(a), Some(b)) => Some(a.min(b)),
                 (a, b) => a.or(b),
             };

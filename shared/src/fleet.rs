@@ -107,6 +107,27 @@ impl Fleet {
         self.first().stop_line_m
     }
 
+    /// Index of the first intersection whose stop line is still ahead of a front
+    /// bumper at `x_front_m` (the referee counts a crossing once the front reaches
+    /// the line); `None` past the last.
+    pub fn intersection_ahead(&self, x_front_m: f64) -> Option<usize> {
+        self.intersections
+            .iter()
+            .position(|i| x_front_m < i.stop_line_m)
+    }
+
+    /// Every node that may transmit: the cars by id, then each intersection's RSU
+    /// (`crate::msg::rsu_id`).
+    pub fn node_ids(&self) -> Vec<u32> {
+        let rsus = (0..self.intersections.len()).map(crate::msg::rsu_id);
+        self.cars.iter().map(|c| c.id).chain(rsus).collect()
+    }
+
+    /// Each intersection's RSU range, in fleet order (`Channel::with_rsu_ranges_m`).
+    pub fn rsu_ranges_m(&self) -> impl Iterator<Item = Option<f64>> + '_ {
+        self.intersections.iter().map(|i| i.rsu_range_m)
+    }
+
     /// The MAP message of one intersection (its RSU broadcasts it; a car carries the
     /// same on board).
     pub fn map_message(&self, at: &Intersection, k: u64, msg_cnt: u32) -> crate::msg::Map {
@@ -141,7 +162,7 @@ impl Fleet {
                 flow: None,
             })
             .collect();
-        // Validation keeps every id below RSU_ID, so this cannot overflow.
+        // Validation keeps every id below FIRST_RSU_ID, so this cannot overflow.
         let first_id = self
             .cars
             .iter()
@@ -506,8 +527,12 @@ impl Checker<'_> {
                     "car id {id} is used twice (also by car[{first}] at line {line}): ids must be unique"
                 );
                 self.fail(Some(rc.id.span()), &format!("car[{i}].id"), message);
-            } else if id == crate::msg::RSU_ID {
-                let message = format!("car id {id} is the RSU's id on the air: give another");
+            } else if crate::msg::is_rsu(id) {
+                let message = format!(
+                    "car id {id} is reserved for the RSUs on the air ({} and up): give a \
+                     smaller one",
+                    crate::msg::FIRST_RSU_ID
+                );
                 self.fail(Some(rc.id.span()), &format!("car[{i}].id"), message);
             }
             let lane_name = rc.lane.get_ref();

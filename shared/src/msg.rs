@@ -122,7 +122,11 @@ pub struct Bsm {
     pub lane: u8,
     /// 1 while the car changes lanes (it then also occupies the lane it leaves).
     pub changing_lane: u8,
-    pub _pad2: u32,
+    /// J2735 id of the intersection whose stop line `planned_arrival_s` is for (on an
+    /// arterial a car plans one signal after another); [`INTERSECTION_ID`] in
+    /// recordings made before arterials.
+    #[serde(default = "one_intersection_id")]
+    pub arrival_intersection_id: u32,
     /// Antenna position on the road axis (the paper's x_i).
     /// Null in the recording when a malformed message carried NaN (fault injection).
     #[schemars(with = "Option<f64>")]
@@ -136,7 +140,8 @@ pub struct Bsm {
     pub accel_mps2: f64,
     pub length_m: f64,
     pub width_m: f64,
-    /// Planned arrival at the stop line (absolute sim time); NaN if none.
+    /// Planned arrival at the stop line of `arrival_intersection_id` (absolute sim
+    /// time); NaN if none.
     /// NaN when absent, which JSON writes as null.
     #[schemars(with = "Option<f64>")]
     #[serde(deserialize_with = "nan_from_null")]
@@ -182,6 +187,12 @@ pub struct Spat {
 
 /// The id of a fleet's one intersection in its SPaT and MAP.
 pub const INTERSECTION_ID: u32 = 1;
+
+/// What a recording made before arterials means by a field it lacks: its one
+/// intersection.
+pub fn one_intersection_id() -> u32 {
+    INTERSECTION_ID
+}
 
 /// Intersection description (J2735 MAP, reduced): what a car needs to relate its
 /// position to the stop line. Broadcast by the RSU at 1 Hz.
@@ -295,7 +306,11 @@ pub struct PlanEntry {
     /// holding its approach speed, and followers keep the string spacing, not their
     /// planned arrival gaps, behind the car ahead.
     pub discharge: u8,
-    pub _pad: [u8; 4],
+    /// J2735 id of the intersection whose RSU made the plan (an arterial has one
+    /// planner per intersection). Recordings made before arterials have none: theirs
+    /// was [`INTERSECTION_ID`].
+    #[serde(default = "one_intersection_id")]
+    pub intersection_id: u32,
     /// Null in the recording when a malformed message carried NaN (fault injection).
     #[schemars(with = "Option<f64>")]
     #[serde(deserialize_with = "nan_from_null")]
@@ -478,6 +493,10 @@ impl ModeReason {
 #[type_name("v2x::TxMeta")]
 pub struct TxMeta {
     pub true_x_m: f64,
+    /// The transmitting node's id on the air (a car's id, or [`rsu_id`] of its
+    /// intersection): what a MAC address tells a real receiver.
+    pub sender: u32,
+    pub _pad: u32,
 }
 
 /// A BSM as it went on the air: what the car sent and where its antenna truly was.
@@ -543,8 +562,36 @@ impl MsgClass {
     }
 }
 
-/// Sender id of the RSU in channel decisions (car ids are the fleet's).
+/// Node id of the first intersection's RSU in channel decisions (car ids are the
+/// fleet's, below [`FIRST_RSU_ID`]).
 pub const RSU_ID: u32 = u32::MAX;
+
+/// Most signalized intersections (one RSU process each) a run may have.
+pub const MAX_RSUS: usize = 64;
+
+/// The lowest node id an RSU may have: car ids stay below it.
+pub const FIRST_RSU_ID: u32 = RSU_ID - (MAX_RSUS as u32 - 1);
+
+/// Node id of the RSU of the fleet's intersection `index` (0-based, in the order cars
+/// reach them), counting down from [`RSU_ID`], so that a one-intersection run's RSU
+/// keeps the id it always had. `index` below [`MAX_RSUS`].
+pub const fn rsu_id(index: usize) -> u32 {
+    RSU_ID - index as u32
+}
+
+/// Whether node `id` is an RSU (V2I) rather than a car.
+pub const fn is_rsu(id: u32) -> bool {
+    id >= FIRST_RSU_ID
+}
+
+/// The intersection index of RSU node `id`, `None` for a car.
+pub const fn rsu_index(id: u32) -> Option<usize> {
+    if is_rsu(id) {
+        Some((RSU_ID - id) as usize)
+    } else {
+        None
+    }
+}
 
 #[cfg(test)]
 mod tests {
@@ -561,6 +608,17 @@ mod tests {
         assert_eq!(std::mem::size_of::<Command>() % 8, 0);
         assert_eq!(std::mem::size_of::<PlanEntry>() % 8, 0);
         assert_eq!(std::mem::size_of::<Decision>() % 8, 0);
+    }
+
+    #[test]
+    fn rsu_ids_count_down_from_the_first_and_never_meet_a_car() {
+        assert_eq!(rsu_id(0), RSU_ID);
+        assert_eq!(rsu_id(MAX_RSUS - 1), FIRST_RSU_ID);
+        for i in [0, 1, MAX_RSUS - 1] {
+            assert!(is_rsu(rsu_id(i)));
+            assert_eq!(rsu_index(rsu_id(i)), Some(i));
+        }
+        assert!(!is_rsu(FIRST_RSU_ID - 1) && rsu_index(7).is_none());
     }
 
     #[test]

@@ -225,7 +225,7 @@ pub struct Heard {
 }
 
 impl RadioReceiver {
-    /// `senders`: every car id of the fleet and `RSU_ID`.
+    /// `senders`: every car id of the fleet and every RSU's (`crate::msg::rsu_id`).
     pub fn new(id: u32, channel: Channel, senders: &[u32], step_s: f64) -> Self {
         Self {
             id,

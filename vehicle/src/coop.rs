@@ -145,6 +145,15 @@ impl CoopController {
         }
     }
 
+    /// The car has passed a stop line and approaches the next (an arterial): what it
+    /// kept of the last plan is done with; the next RSU's plan comes from the inbox.
+    pub fn new_approach(&mut self) {
+        self.leader = None;
+        self.expired_plan = None;
+        self.plan_heard = None;
+        self.ego.new_approach();
+    }
+
     /// The arrival the car plans now (its plan entry's, or Ego's without a plan).
     pub fn planned_arrival_s(&self, inbox: &Inbox) -> f64 {
         inbox

@@ -28,6 +28,23 @@ const REPLAN_S: f64 = 0.01;
 /// stop.
 const RESUME_ACCEL_MPS2: f64 = 1.0;
 
+/// Where the car is between two signals of an arterial.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Leg {
+    /// Planning its arrival at the line ahead (the only leg at a lone intersection).
+    Approach,
+    /// Just past a line: back up to its cruise speed before it plans the next one.
+    /// (Planned at once from the crawl it crossed at, the earliest arrival slipped a
+    /// little every tick, each slip a new profile that began its ramp afresh: the car
+    /// crawled 250 m to the next line at 0.1 m/s^2 and missed two greens.)
+    Departure,
+}
+
+/// A departure is over within this much (m/s) of the cruise speed...
+const DEPARTED_MPS: f64 = 0.5;
+/// ...or this close (m) to the next line: the approach needs room to plan in.
+const APPROACH_FROM_M: f64 = 100.0;
+
 #[derive(Debug, Clone, Copy)]
 struct Plan {
     target_s: f64,
@@ -42,6 +59,7 @@ pub struct EgoController {
     step_s: f64,
     headway_s: f64,
     plan: Option<Plan>,
+    leg: Leg,
     /// Speed the car departs back to after the line: its speed at the first plan.
     v_depart_mps: Option<f64>,
     windows: Vec<GreenWindow>,
@@ -55,9 +73,17 @@ impl EgoController {
             step_s,
             headway_s,
             plan: None,
+            leg: Leg::Approach,
             v_depart_mps: None,
             windows: Vec::with_capacity(8),
         }
+    }
+
+    /// The car has passed a stop line and approaches the next (an arterial): the
+    /// profile to the line passed is done with. Its cruise speed stays.
+    pub fn new_approach(&mut self) {
+        self.plan = None;
+        self.leg = Leg::Departure;
     }
 
     /// The stop-line arrival the car currently plans, NaN if none.
@@ -109,7 +135,13 @@ impl EgoController {
         let d_m = map.stop_line_m - s.x_front_m;
         let now = s.t_s;
 
-        if d_m > 0.0 {
+        let v_cruise = self.v_depart_mps.unwrap_or(v_lim);
+        if self.leg == Leg::Departure
+            && (s.speed_mps >= v_cruise - DEPARTED_MPS || d_m < APPROACH_FROM_M)
+        {
+            self.leg = Leg::Approach;
+        }
+        if d_m > 0.0 && self.leg == Leg::Approach {
             self.replan_if_needed(s, inbox, d_m, now, &limits);
         }
 
@@ -126,12 +158,12 @@ impl EgoController {
                 Mode::Departing as u8
             };
             cmd.planned_arrival_s = plan.target_s;
-        } else if d_m <= 0.0 {
+        } else if d_m <= 0.0 || self.leg == Leg::Departure {
             // Past the line with no profile (the car came through without one: it had
-            // no green to plan for, and crossed as committed or on its camera): clear
-            // the intersection back to cruise speed. Holding its speed, a car that
-            // crossed at a crawl or stood would never leave.
-            let v_cruise = self.v_depart_mps.unwrap_or(v_lim);
+            // no green to plan for, and crossed as committed or on its camera), or
+            // departing from one into the next block: clear the intersection back to
+            // cruise speed. Holding its speed, a car that crossed at a crawl or stood
+            // would never leave.
             a = shared::arrival::departure_accel_mps2(s.speed_mps, v_cruise);
             cmd.mode = Mode::Departing as u8;
         }
@@ -157,8 +189,12 @@ impl EgoController {
         let p = &self.params;
         let earliest = now + earliest_time_to_arrival_smooth(d_m, s.speed_mps, limits);
         let my_x = s.x_front_m - p.antenna_to_front_m;
+        // The car ahead's arrival at our line; once it crossed and plans the next
+        // signal, it has none here.
+        let here = inbox.map.map(|m| m.intersection_id);
         let after_pred = inbox
             .predecessor(s.lane, my_x)
+            .filter(|b| here.is_none_or(|id| id == b.arrival_intersection_id))
             .map(|b| b.planned_arrival_s)
             .filter(|t| t.is_finite())
             .map_or(f64::NEG_INFINITY, |t| t + self.headway_s);

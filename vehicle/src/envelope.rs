@@ -63,9 +63,17 @@ pub struct OnboardMap {
 }
 
 impl OnboardMap {
+    /// The on-board map of the fleet's first intersection.
     pub fn of_fleet(f: &Fleet) -> Self {
-        let yellow_s = f
-            .signal()
+        Self::of_intersection(f, 0)
+    }
+
+    /// The on-board map of the fleet's intersection `index` (0-based, in the order
+    /// cars reach them).
+    pub fn of_intersection(f: &Fleet, index: usize) -> Self {
+        let at = &f.intersections[index];
+        let yellow_s = at
+            .signal
             .phases
             .iter()
             .filter(|p| p.state == PhaseState::Yellow)
@@ -73,7 +81,7 @@ impl OnboardMap {
             .reduce(f64::min)
             .unwrap_or(0.0);
         Self {
-            stop_line_m: f.stop_line_m(),
+            stop_line_m: at.stop_line_m,
             speed_limit_mps: f.road.speed_limit_mps,
             yellow_s,
         }
@@ -160,6 +168,13 @@ impl Envelope {
             hold: LineHold::Free,
             sent: DelayLine::new(delay_ticks),
         }
+    }
+
+    /// The car has passed a stop line: the signal rule guards the next one, `map`,
+    /// from now on.
+    pub fn approach(&mut self, map: OnboardMap) {
+        self.map = map;
+        self.hold = LineHold::Free;
     }
 
     /// Lower `cmd`'s acceleration to what the two rules allow; where that changes the

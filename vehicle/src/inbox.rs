@@ -1,12 +1,26 @@
-//! What a vehicle has received through the channel: the latest SPaT and MAP (before
-//! any MAP, the on-board map's), and the latest BSM of every other car. Order of arrival within a tick does not matter: the
-//! newest message (by its count) wins, so a run does not depend on scheduling.
+//! What a vehicle has received through the channel: of the intersection ahead the
+//! latest SPaT and MAP (before any MAP, the on-board map's) and its plan entry, and
+//! the latest BSM of every other car. On an arterial what the car hears of the
+//! intersections after that one is kept apart until it reaches them
+//! ([`Inbox::advance_to`]). Order of arrival within a tick does not matter: the newest
+//! message (by its count) wins, so a run does not depend on scheduling.
 
 use shared::msg::{Bsm, Map, PlanEntry, Spat};
 use shared::signal::{GreenWindow, PhaseState};
 
+/// What the car heard of one intersection of its route.
+#[derive(Debug, Clone, Copy)]
+struct Heard {
+    /// J2735 intersection id.
+    id: u32,
+    spat: Option<Spat>,
+    map: Option<Map>,
+    plan: Option<PlanEntry>,
+}
+
 #[derive(Debug, Clone)]
 pub struct Inbox {
+    /// Of the intersection ahead (the current one of the route).
     pub spat: Option<Spat>,
     pub map: Option<Map>,
     /// This car's entry of the newest cluster plan heard.
@@ -14,6 +28,11 @@ pub struct Inbox {
     /// Latest BSM per sender, sorted by id (found by binary search: a car hears every
     /// other on a BSM tick); capacity fixed at start (the fleet size).
     bsms: Vec<Bsm>,
+    /// The intersections in the order the car reaches them; what is heard of the
+    /// current one lives in the public fields. Empty: one intersection, whatever
+    /// its id (the controllers' unit tests).
+    route: Vec<Heard>,
+    current: usize,
 }
 
 impl Inbox {
@@ -23,6 +42,8 @@ impl Inbox {
             map: None,
             plan: None,
             bsms: Vec::with_capacity(cars),
+            route: Vec::new(),
+            current: 0,
         }
     }
 
@@ -31,24 +52,75 @@ impl Inbox {
     /// knows where the stop line is before the radio tells it; what it cannot know
     /// without a SPaT is when it may cross.
     pub fn with_onboard_map(cars: usize, onboard: Map) -> Self {
+        Self::with_route(cars, &[onboard])
+    }
+
+    /// An inbox for a route through `onboard` (the on-board map of each
+    /// intersection, in the order the car reaches them), the first one ahead.
+    pub fn with_route(cars: usize, onboard: &[Map]) -> Self {
+        let route: Vec<Heard> = onboard
+            .iter()
+            .map(|m| Heard {
+                id: m.intersection_id,
+                spat: None,
+                map: Some(Map { msg_cnt: 0, ..*m }),
+                plan: None,
+            })
+            .collect();
         Self {
-            map: Some(Map {
-                msg_cnt: 0,
-                ..onboard
-            }),
+            map: route.first().and_then(|h| h.map),
+            route,
             ..Self::with_capacity(cars)
         }
     }
 
+    /// Index in the route of the intersection ahead.
+    pub fn current(&self) -> usize {
+        self.current
+    }
+
+    /// The car has passed the intersection ahead: from now on `index` (of the route)
+    /// is ahead, and what was heard of it is the inbox's. What was heard of the
+    /// one passed is dropped.
+    pub fn advance_to(&mut self, index: usize) {
+        if index == self.current || index >= self.route.len() {
+            return;
+        }
+        self.current = index;
+        let h = self.route[index];
+        (self.spat, self.map, self.plan) = (h.spat, h.map, h.plan);
+    }
+
+    /// Where a message of intersection `id` goes: the current one (`None`), one
+    /// further on the route (`Some(index)`), or nowhere (one already passed, or not
+    /// on the route: `Some(usize::MAX)`).
+    fn slot_of(&self, id: u32) -> Option<usize> {
+        if self.route.is_empty() || self.route[self.current].id == id {
+            return None;
+        }
+        let later = self.route[self.current..].iter().position(|h| h.id == id);
+        Some(later.map_or(usize::MAX, |i| self.current + i))
+    }
+
     pub fn put_spat(&mut self, s: Spat) {
-        if self.spat.is_none_or(|old| s.msg_cnt > old.msg_cnt) {
-            self.spat = Some(s);
+        let newer = |old: &Option<Spat>| old.is_none_or(|o| s.msg_cnt > o.msg_cnt);
+        match self.slot_of(s.intersection_id) {
+            None if newer(&self.spat) => self.spat = Some(s),
+            Some(i) if i < self.route.len() && newer(&self.route[i].spat) => {
+                self.route[i].spat = Some(s)
+            }
+            _ => {}
         }
     }
 
     pub fn put_map(&mut self, m: Map) {
-        if self.map.is_none_or(|old| m.msg_cnt > old.msg_cnt) {
-            self.map = Some(m);
+        let newer = |old: &Option<Map>| old.is_none_or(|o| m.msg_cnt > o.msg_cnt);
+        match self.slot_of(m.intersection_id) {
+            None if newer(&self.map) => self.map = Some(m),
+            Some(i) if i < self.route.len() && newer(&self.route[i].map) => {
+                self.route[i].map = Some(m)
+            }
+            _ => {}
         }
     }
 
@@ -60,11 +132,20 @@ impl Inbox {
         }
     }
 
-    /// Keep the entry for car `me` of the newest plan heard. (A revision that leaves
-    /// a car out keeps its last entry; the RSU plans every approaching car it hears.)
+    /// Keep the entry for car `me` of the newest plan heard of each intersection.
+    /// (A revision that leaves a car out keeps its last entry; the RSU plans every
+    /// approaching car it hears.)
     pub fn put_plan(&mut self, me: u32, e: PlanEntry) {
-        if e.id == me && self.plan.is_none_or(|old| e.plan_id >= old.plan_id) {
-            self.plan = Some(e);
+        if e.id != me {
+            return;
+        }
+        let newer = |old: &Option<PlanEntry>| old.is_none_or(|o| e.plan_id >= o.plan_id);
+        match self.slot_of(e.intersection_id) {
+            None if newer(&self.plan) => self.plan = Some(e),
+            Some(i) if i < self.route.len() && newer(&self.route[i].plan) => {
+                self.route[i].plan = Some(e)
+            }
+            _ => {}
         }
     }
 
@@ -123,5 +204,67 @@ impl Inbox {
                 yellow_s,
             });
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn map(id: u32, stop_line_m: f64) -> Map {
+        Map {
+            intersection_id: id,
+            stop_line_m,
+            ..Map::default()
+        }
+    }
+
+    fn spat(id: u32, msg_cnt: u32) -> Spat {
+        Spat {
+            intersection_id: id,
+            msg_cnt,
+            ..Spat::default()
+        }
+    }
+
+    #[test]
+    fn what_is_heard_of_the_next_intersection_waits_until_the_car_reaches_it() {
+        let mut inbox = Inbox::with_route(2, &[map(1, 100.0), map(2, 350.0)]);
+        assert_eq!(inbox.map.map(|m| m.stop_line_m), Some(100.0));
+        inbox.put_spat(spat(2, 5));
+        inbox.put_spat(spat(1, 3));
+        let entry = |id, plan_id| PlanEntry {
+            id: 7,
+            plan_id,
+            intersection_id: id,
+            ..PlanEntry::default()
+        };
+        inbox.put_plan(7, entry(2, 4));
+        inbox.put_plan(7, entry(1, 9));
+        assert_eq!(
+            inbox.spat.map(|s| (s.intersection_id, s.msg_cnt)),
+            Some((1, 3))
+        );
+        assert_eq!(inbox.plan.map(|e| e.plan_id), Some(9));
+        inbox.advance_to(1);
+        assert_eq!(inbox.current(), 1);
+        assert_eq!(
+            inbox.spat.map(|s| (s.intersection_id, s.msg_cnt)),
+            Some((2, 5))
+        );
+        assert_eq!(
+            inbox.plan.map(|e| e.plan_id),
+            Some(4),
+            "plan ids are per RSU"
+        );
+        assert_eq!(
+            inbox.map.map(|m| (m.stop_line_m, m.msg_cnt)),
+            Some((350.0, 0))
+        );
+        // The intersection passed is heard no more.
+        inbox.put_spat(spat(1, 30));
+        inbox.put_plan(7, entry(1, 10));
+        assert_eq!(inbox.spat.map(|s| s.intersection_id), Some(2));
+        assert_eq!(inbox.plan.map(|e| e.intersection_id), Some(2));
     }
 }

@@ -202,7 +202,14 @@ pub const WIDTH_M: f64 = 1.8;
 
 /// The BSM a vehicle sends at tick `k`: J2735 core data from its own sensing, plus
 /// its planned stop-line arrival.
-pub fn bsm_of(s: &Sensed, p: &VehicleParams, msg_cnt: u32, planned_arrival_s: f64) -> Bsm {
+/// The BSM of the car sensed `s`; `planned_arrival_s` is at the stop line of
+/// intersection `arrival_intersection_id` (the one ahead, or the last one passed).
+pub fn bsm_of(
+    s: &Sensed,
+    p: &VehicleParams,
+    msg_cnt: u32,
+    (planned_arrival_s, arrival_intersection_id): (f64, u32),
+) -> Bsm {
     Bsm {
         k: s.k,
         id: s.id,
@@ -210,7 +217,7 @@ pub fn bsm_of(s: &Sensed, p: &VehicleParams, msg_cnt: u32, planned_arrival_s: f6
         sec_mark_ms: ((s.t_s * 1000.0).round() as u64 % 60_000) as u16,
         lane: s.lane,
         changing_lane: s.changing_lane,
-        _pad2: 0,
+        arrival_intersection_id,
         x_m: s.x_front_m - p.antenna_to_front_m,
         speed_mps: s.speed_mps,
         heading_deg: 90.0,

@@ -9,7 +9,7 @@ use shared::faults::FaultPlan;
 use shared::fleet::Fleet;
 use shared::fleet::VehicleParams;
 use shared::msg::{
-    AirBsm, Bsm, Command, Decision, Map, MsgClass, PlanEntry, RSU_ID, Sensed, Spat, Tick, TxMeta,
+    AirBsm, Bsm, Command, Decision, Map, MsgClass, PlanEntry, Sensed, Spat, Tick, TxMeta,
 };
 use shared::policy::Policy;
 use shared::radio::{Heard, RadioReceiver};
@@ -65,6 +65,7 @@ fn main() -> Result<()> {
     let node = domain.node(&format!("vehicle_{}", args.id))?;
     let size = RunSize {
         vehicles: fleet.cars.len(),
+        rsus: fleet.intersections.len(),
     };
     let services = RunServices::build(&node, Role::Opener, size, &[args.id])?;
     let ports = ObuPorts::open(&services, args.id)?;
@@ -137,6 +138,14 @@ struct ByClass<B, S, M, P> {
 /// Messages read from shared memory with their radio header, not yet decided.
 type OnAir = ByClass<(TxMeta, Bsm), (TxMeta, Spat), (TxMeta, Map), (TxMeta, PlanEntry)>;
 
+/// One intersection of the car's route.
+struct Stop {
+    id: u32,
+    stop_line_m: f64,
+    /// What the car carries on board of it.
+    onboard: OnboardMap,
+}
+
 /// The car's on-board unit: its radio, the inbox of what it heard, its controller, the
 /// safety envelope below it, and its BSM. One [`Obu::tick`] is
 /// [`read_air`](Obu::read_air), [`decide`](Obu::decide), [`deliver`](Obu::deliver),
@@ -158,6 +167,8 @@ struct Obu {
     /// Delivered, waiting for their delivery tick.
     delivered: ByClass<Bsm, Spat, Map, PlanEntry>,
     inbox: Inbox,
+    /// The intersections in the order the car reaches them.
+    route: Vec<Stop>,
     controller: Controller,
     /// Below the controller, whatever it is: see `vehicle::envelope`.
     envelope: Envelope,
@@ -170,17 +181,32 @@ impl Obu {
             .car(args.id)
             .ok_or_else(|| anyhow!("car {} is not in {}", args.id, args.fleet.display()))?;
         let n = fleet.cars.len();
+        let rsus = fleet.intersections.len();
         let max_latency_ticks = channel::latency_ticks(faults.max_latency_s(), args.step) as u64;
-        let senders: Vec<u32> = fleet.cars.iter().map(|c| c.id).chain([RSU_ID]).collect();
         let mut fleet_ids: Vec<u32> = fleet.cars.iter().map(|c| c.id).collect();
         fleet_ids.sort_unstable();
         let radio = RadioReceiver::new(
             args.id,
-            Channel::new(faults, args.seed, args.step).with_rsu_range_m(fleet.first().rsu_range_m),
-            &senders,
+            Channel::new(faults, args.seed, args.step).with_rsu_ranges_m(fleet.rsu_ranges_m()),
+            &fleet.node_ids(),
             args.step,
         )
-        .with_decisions_per_tick(RunSize { vehicles: n }.decisions_per_tick());
+        .with_decisions_per_tick(RunSize { vehicles: n, rsus }.decisions_per_tick());
+        let route: Vec<Stop> = (0..rsus)
+            .map(|i| {
+                let at = &fleet.intersections[i];
+                Stop {
+                    id: at.id,
+                    stop_line_m: at.stop_line_m,
+                    onboard: OnboardMap::of_intersection(fleet, i),
+                }
+            })
+            .collect();
+        let onboard_maps: Vec<Map> = fleet
+            .intersections
+            .iter()
+            .map(|at| fleet.map_message(at, 0, 0))
+            .collect();
         let bsm_period = shared::msg::bsm_period_ticks(args.step);
         let held = (max_latency_ticks / bsm_period + 2) as usize;
         let controller = match args.policy {
@@ -202,19 +228,20 @@ impl Obu {
             radio,
             on_air: ByClass {
                 bsm: HoldBuffer::with_capacity(2 * n + 8),
-                spat: HoldBuffer::with_capacity(8),
-                map: HoldBuffer::with_capacity(8),
-                plan: HoldBuffer::with_capacity(8),
+                spat: HoldBuffer::with_capacity(8 * rsus),
+                map: HoldBuffer::with_capacity(8 * rsus),
+                plan: HoldBuffer::with_capacity(8 * rsus),
             },
             delivered: ByClass {
                 bsm: HoldBuffer::with_capacity(n * held + 8),
-                spat: HoldBuffer::with_capacity(held + 8),
-                map: HoldBuffer::with_capacity(held + 8),
-                plan: HoldBuffer::with_capacity(4 * held),
+                spat: HoldBuffer::with_capacity((held + 8) * rsus),
+                map: HoldBuffer::with_capacity((held + 8) * rsus),
+                plan: HoldBuffer::with_capacity(4 * held * rsus),
             },
-            inbox: Inbox::with_onboard_map(n, fleet.map_message(fleet.first(), 0, 0)),
+            inbox: Inbox::with_route(n, &onboard_maps),
             controller,
-            envelope: Envelope::new(OnboardMap::of_fleet(fleet), car.params.clone(), args.step),
+            envelope: Envelope::new(route[0].onboard, car.params.clone(), args.step),
+            route,
             msg_cnt: 0,
         })
     }
@@ -229,6 +256,7 @@ impl Obu {
         self.read_air(k)?;
         self.decide(k, sensed.x_front_m - self.params.antenna_to_front_m)?;
         self.deliver(k);
+        self.follow_route(sensed.x_front_m);
         let (mut cmd, planned_arrival_s) = match &mut self.controller {
             Controller::Ego(c) => {
                 let cmd = c.step(&sensed, &self.inbox);
@@ -242,6 +270,25 @@ impl Obu {
         self.envelope.apply(&sensed, &self.inbox, &mut cmd);
         self.send(tick, &sensed, cmd, planned_arrival_s)?;
         Ok(sensed.finished == 1)
+    }
+
+    /// On an arterial: once the car's front has passed the stop line ahead, the next
+    /// intersection is ahead. Its inbox, the envelope's map and the controller turn
+    /// to it (the car departs from one signal into the approach of the next; past
+    /// the last one it departs as at a lone intersection).
+    fn follow_route(&mut self, x_front_m: f64) {
+        let Some(next) = self.route.iter().position(|r| x_front_m < r.stop_line_m) else {
+            return;
+        };
+        if next <= self.inbox.current() {
+            return;
+        }
+        self.inbox.advance_to(next);
+        self.envelope.approach(self.route[next].onboard);
+        match &mut self.controller {
+            Controller::Ego(c) => c.new_approach(),
+            Controller::Coop(c) => c.new_approach(),
+        }
     }
 
     /// What shared memory holds for us, put on the air: BSMs (relayed by the plant),
@@ -296,21 +343,21 @@ impl Obu {
         });
         on_air.spat.release_due(k, |(meta, s)| {
             let ok = shared::radio::check_spat(&s).is_ok();
-            let h = heard(MsgClass::Spat, RSU_ID, s.msg_cnt, s.k, meta);
+            let h = heard(MsgClass::Spat, meta.sender, s.msg_cnt, s.k, meta);
             if let Some(due) = radio.hear(ok, &h) {
                 delivered.spat.hold(due, s);
             }
         });
         on_air.map.release_due(k, |(meta, m)| {
             let ok = shared::radio::check_map(&m, lanes).is_ok();
-            let h = heard(MsgClass::Map, RSU_ID, m.msg_cnt, m.k, meta);
+            let h = heard(MsgClass::Map, meta.sender, m.msg_cnt, m.k, meta);
             if let Some(due) = radio.hear(ok, &h) {
                 delivered.map.hold(due, m);
             }
         });
         on_air.plan.release_due(k, |(meta, e)| {
             let ok = shared::radio::check_plan_entry(&e, ids, lanes).is_ok();
-            let h = heard(MsgClass::Plan, RSU_ID, e.k as u32, e.k, meta);
+            let h = heard(MsgClass::Plan, meta.sender, e.k as u32, e.k, meta);
             if let Some(due) = radio.hear(ok, &h) {
                 delivered.plan.hold(due, e);
             }
@@ -334,7 +381,8 @@ impl Obu {
     fn send(&mut self, tick: &Tick, sensed: &Sensed, cmd: Command, planned_s: f64) -> Result<()> {
         if tick.k.is_multiple_of(self.bsm_period) && sensed.finished == 0 {
             self.msg_cnt += 1;
-            let mut bsm = bsm_of(sensed, &self.params, self.msg_cnt, planned_s);
+            let arrival = (planned_s, self.route[self.inbox.current()].id);
+            let mut bsm = bsm_of(sensed, &self.params, self.msg_cnt, arrival);
             let true_x_m = bsm.x_m;
             let plan = self.radio.channel().plan();
             // A GPS fault corrupts what the car reports, not where its radio is.
@@ -342,7 +390,12 @@ impl Obu {
             if plan.malformed_at(self.me, tick.t_s) {
                 shared::radio::corrupt_bsm(&mut bsm, self.msg_cnt);
             }
-            transport::send_air(&self.ports.bsm, TxMeta { true_x_m }, bsm, "bsm")?;
+            let meta = TxMeta {
+                true_x_m,
+                sender: self.me,
+                _pad: 0,
+            };
+            transport::send_air(&self.ports.bsm, meta, bsm, "bsm")?;
         }
         transport::send(&self.ports.cmd, cmd, "cmd")?;
         Ok(())

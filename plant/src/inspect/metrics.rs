@@ -314,7 +314,8 @@ impl Pass {
         let Some(&i) = self.index.get(&e.id) else {
             return;
         };
-        if self.acc[i].cross.is_some() {
+        // The first intersection's plan, until the car crosses it.
+        if self.acc[i].cross.is_some() || e.intersection_id != self.fleet.first().id {
             return;
         }
         let role = match Role::from_u8(e.role) {
@@ -363,9 +364,10 @@ impl Pass {
                     t_s,
                     state,
                     green_index,
+                    intersection,
                 },
                 Some(i),
-            ) => {
+            ) if *intersection == self.fleet.first().id => {
                 let a = &mut self.acc[i];
                 a.cross = Some((*t_s, *green_index, *state == PhaseState::Yellow));
                 a.cross_lane = Some(a.lane);

@@ -1,4 +1,4 @@
-//! The run's child processes: the RSU and one vehicle per car, spawned in their own
+//! The run's child processes: one RSU per intersection and one vehicle per car, spawned in their own
 //! process groups, watched while the run lasts, and reaped at its end.
 
 use std::path::{Path, PathBuf};
@@ -36,7 +36,7 @@ pub struct Death {
     pub status: String,
 }
 
-/// The children, in the order they were spawned: the RSU, then the vehicles.
+/// The children, in the order they were spawned: the RSUs, then the vehicles.
 pub struct Children {
     procs: Vec<ChildProc>,
     /// Slot -> index in `procs`.
@@ -44,20 +44,31 @@ pub struct Children {
 }
 
 impl Children {
-    /// Spawn the RSU (slot `rsu_slot`) and one vehicle per id (slot = its index).
-    pub fn spawn(args: &ChildArgs<'_>, ids: &[u32], rsu_slot: usize) -> Result<Self> {
+    /// Spawn one RSU per intersection (`rsu_ids`, in fleet order: slot `ids.len()`
+    /// and on) and one vehicle per id (slot = its index). A lone RSU is `rsu`; an
+    /// arterial's are `rsu <intersection id>`.
+    pub fn spawn(args: &ChildArgs<'_>, ids: &[u32], rsu_ids: &[u32]) -> Result<Self> {
         let rsu_bin = sibling_binary("rsu")?;
         let vehicle_bin = sibling_binary("vehicle")?;
         let mut children = Children {
-            procs: Vec::with_capacity(ids.len() + 1),
-            by_slot: vec![usize::MAX; ids.len().max(rsu_slot) + 1],
+            procs: Vec::with_capacity(ids.len() + rsu_ids.len()),
+            by_slot: vec![usize::MAX; ids.len() + rsu_ids.len()],
         };
-        let mut rsu = child_command(&rsu_bin, args);
-        rsu.arg("--slot")
-            .arg(rsu_slot.to_string())
-            .arg("--policy")
-            .arg(args.policy.name());
-        children.push("rsu".into(), rsu_slot, &mut rsu, &rsu_bin)?;
+        for (index, intersection_id) in rsu_ids.iter().enumerate() {
+            let slot = ids.len() + index;
+            let mut rsu = child_command(&rsu_bin, args);
+            rsu.arg("--slot")
+                .arg(slot.to_string())
+                .arg("--intersection")
+                .arg(index.to_string())
+                .arg("--policy")
+                .arg(args.policy.name());
+            let name = match rsu_ids.len() {
+                1 => "rsu".to_string(),
+                _ => format!("rsu {intersection_id}"),
+            };
+            children.push(name, slot, &mut rsu, &rsu_bin)?;
+        }
         for (slot, id) in ids.iter().enumerate() {
             let mut v = child_command(&vehicle_bin, args);
             v.arg("--id")

@@ -17,8 +17,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Result, bail};
 use shared::msg::{
-    AirBsm, Bsm, Command, Decision, Map, Mode, ModeReason, PlanEntry, RSU_ID, Sensed, Spat, Tick,
-    TxMeta,
+    AirBsm, Bsm, Command, Decision, Map, Mode, ModeReason, PlanEntry, Sensed, Spat, Tick, TxMeta,
 };
 use transport::{Pub, RunServices, Sub, Wake, WakeListener};
 
@@ -53,7 +52,7 @@ pub enum Answerer {
     Plant,
 }
 
-/// One slot of the lockstep: vehicle slots `0..n` (in fleet order), then the RSU's.
+/// One slot of the lockstep: vehicle slots `0..n` (in fleet order), then the RSUs'.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SlotState {
     pub trip: Trip,
@@ -167,9 +166,11 @@ struct TickBuffers {
     /// What the plant relays to every receiver: all that was sent, a corrupt BSM with
     /// an id no car has included.
     air: Vec<AirBsm>,
-    spats: Vec<Spat>,
-    maps: Vec<Map>,
-    plans: Vec<PlanEntry>,
+    /// SPaT, MAP and plan entries by RSU (intersection index), each in the order
+    /// its RSU sent them: the order the RSUs' samples reach the plant in varies.
+    spats: Vec<Vec<Spat>>,
+    maps: Vec<Vec<Map>>,
+    plans: Vec<Vec<PlanEntry>>,
     decisions: Vec<Decision>,
     /// Per receiver's sample of the tick: (receiver, start in `decisions`, length).
     decided_by: Vec<(u32, usize, usize)>,
@@ -182,22 +183,27 @@ impl TickBuffers {
     fn new(services: &RunServices) -> Self {
         let size = services.size;
         let n = size.vehicles;
-        let slots = n + 1;
+        let slots = n + size.rsus;
         Self {
             cmds: vec![Command::default(); n],
             cmd_in: vec![false; n],
             sensed: vec![Sensed::default(); n],
             bsms: Vec::with_capacity(n * 2),
             air: Vec::with_capacity(size.air_len()),
-            spats: Vec::with_capacity(2),
-            maps: Vec::with_capacity(2),
-            plans: Vec::with_capacity(size.plan_depth()),
+            spats: by_rsu(size.rsus, 2),
+            maps: by_rsu(size.rsus, 2),
+            plans: by_rsu(size.rsus, size.plan_depth()),
             decisions: Vec::with_capacity(slots * size.decisions_per_tick()),
             decided_by: Vec::with_capacity(2 * slots),
             events: Vec::with_capacity(64),
             last_mode: vec![None; n],
         }
     }
+}
+
+/// One buffer per RSU, each with room for `each`.
+fn by_rsu<T>(rsus: usize, each: usize) -> Vec<Vec<T>> {
+    (0..rsus.max(1)).map(|_| Vec::with_capacity(each)).collect()
 }
 
 /// The running lockstep of one run.
@@ -260,7 +266,7 @@ impl Lockstep {
         let ids = services.vehicle_ids.clone();
         let mut by_id: Vec<(u32, usize)> = ids.iter().copied().zip(0..).collect();
         by_id.sort_unstable();
-        let slots = ids.len() + 1;
+        let slots = ids.len() + services.size.rsus;
         let lockstep = Self {
             ports,
             world,
@@ -283,10 +289,6 @@ impl Lockstep {
 
     pub fn ports(&self) -> &PlantPorts {
         &self.ports
-    }
-
-    fn rsu_slot(&self) -> usize {
-        self.ids.len()
     }
 
     fn signalled(&self) -> usize {
@@ -410,10 +412,10 @@ impl Lockstep {
                 excuse(&mut self.answered, remaining);
                 continue;
             }
-            let car = if slot == self.rsu_slot() {
-                RSU_ID
-            } else {
-                self.ids[slot]
+            // Slots past the cars are the RSUs, in intersection order.
+            let car = match self.ids.get(slot) {
+                Some(&id) => id,
+                None => shared::msg::rsu_id(slot - self.ids.len()),
             };
             let action = self.on_node_failure.name();
             eprintln!(
@@ -529,14 +531,21 @@ impl Lockstep {
     /// and the receivers' channel decisions.
     fn collect_broadcasts(&mut self, k: u64) -> Result<()> {
         let buf = &mut self.buf;
-        buf.spats.clear();
-        buf.maps.clear();
+        let rsus = buf.spats.len();
+        // Only RSUs publish here; the radio header names which.
+        let of = |meta: TxMeta| shared::msg::rsu_index(meta.sender).map_or(0, |i| i.min(rsus - 1));
+        buf.spats.iter_mut().for_each(Vec::clear);
+        buf.maps.iter_mut().for_each(Vec::clear);
         if shared::msg::broadcast_arrival_tick(k + 1, self.bsm_period) {
-            transport::drain_air(&self.ports.spat, "spat", |_, s| buf.spats.push(s))?;
-            transport::drain_air(&self.ports.map, "map", |_, m| buf.maps.push(m))?;
+            transport::drain_air(&self.ports.spat, "spat", |meta, s| {
+                buf.spats[of(meta)].push(s)
+            })?;
+            transport::drain_air(&self.ports.map, "map", |meta, m| buf.maps[of(meta)].push(m))?;
         }
-        buf.plans.clear();
-        transport::drain_air(&self.ports.plan, "plan", |_, e| buf.plans.push(e))?;
+        buf.plans.iter_mut().for_each(Vec::clear);
+        transport::drain_air(&self.ports.plan, "plan", |meta, e| {
+            buf.plans[of(meta)].push(e)
+        })?;
         buf.decisions.clear();
         buf.decided_by.clear();
         transport::drain_slices(&self.ports.decisions, "decisions", |d| {
@@ -571,13 +580,14 @@ impl Lockstep {
         for &(i, b) in &buf.bsms {
             rec.record(b.k, Record::Bsm(i, b));
         }
-        for s in &buf.spats {
+        // RSU by RSU, in intersection order.
+        for s in buf.spats.iter().flatten() {
             rec.record(s.k, Record::Spat(*s));
         }
-        for m in &buf.maps {
+        for m in buf.maps.iter().flatten() {
             rec.record(m.k, Record::Map(*m));
         }
-        for e in &buf.plans {
+        for e in buf.plans.iter().flatten() {
             rec.record(e.k, Record::Plan(*e));
         }
         for &(receiver, start, len) in &buf.decided_by {

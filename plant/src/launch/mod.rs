@@ -129,8 +129,10 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
 
     let node = d.domain.node("plant")?;
     let ids: Vec<u32> = opts.fleet.cars.iter().map(|c| c.id).collect();
+    let rsu_ids: Vec<u32> = opts.fleet.intersections.iter().map(|i| i.id).collect();
     let size = RunSize {
         vehicles: ids.len(),
+        rsus: rsu_ids.len(),
     };
     let services = RunServices::build(&node, Role::Creator, size, &ids)?;
     let ports = PlantPorts::open(&services)?;
@@ -143,8 +145,8 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         policy: opts.policy,
         bare: opts.bare,
     };
-    let mut children = Children::spawn(&child_args, &ids, size.rsu_slot())?;
-    let startup = manifest::startup_spinner(opts.show_progress, ids.len() + 1);
+    let mut children = Children::spawn(&child_args, &ids, &rsu_ids)?;
+    let startup = manifest::startup_spinner(opts.show_progress, ids.len() + rsu_ids.len());
     services
         .wait_until_connected(
             Duration::from_secs_f64(opts.startup_timeout_s),

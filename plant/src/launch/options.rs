@@ -118,7 +118,7 @@ pub fn check_fresh(paths: &[PathBuf], force: bool) -> Result<(), BadArgument> {
 }
 
 /// What of a valid fleet file this plant cannot run yet: arterials land in steps
-/// (issue 15). The format comes first, so that files can be written and checked
+/// (issue 15); an arterial of `[[car]]`s runs, cars released by flows not yet. The format comes first, so that files can be written and checked
 /// now; a run of what the launcher cannot do yet is refused as bad input rather than
 /// run as something else.
 pub fn check_runnable(fleet: &Fleet, file: &str) -> Result<(), InputError> {
@@ -128,14 +128,10 @@ pub fn check_runnable(fleet: &Fleet, file: &str) -> Result<(), InputError> {
         column: None,
         key: Some(key.to_string()),
         message: format!(
-            "{what}: this plant runs one intersection with every car present at t = 0 \
-             (arterials are coming in steps)"
+            "{what}: this plant runs every car present at t = 0 (cars entering during \
+             the run are coming in the next step of arterials)"
         ),
     };
-    if fleet.intersections.len() > 1 {
-        let n = fleet.intersections.len();
-        return Err(refuse("intersection", format!("{n} intersections")));
-    }
     if !fleet.flows.is_empty() {
         let n = fleet.flows.len();
         return Err(refuse(

@@ -30,9 +30,12 @@ pub struct CarTruth {
     /// Commanded accelerations waiting out the actuator delay (ring buffer).
     delay_line: Vec<f64>,
     delay_head: usize,
-    pub crossed: bool,
+    /// Index of the next intersection whose stop line the car has to cross
+    /// (`intersections.len()` once past the last).
+    pub next: usize,
     pub finished: bool,
-    /// Ticks in a row the car has been past the line below `STALL_SPEED_MPS`.
+    /// Ticks in a row the car has been past a line, in its box, below
+    /// `STALL_SPEED_MPS`.
     slow_past_line_ticks: u64,
 }
 
@@ -57,15 +60,21 @@ impl CarTruth {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum EventKind {
-    /// Front bumper crossed the stop line at `t_s` (interpolated inside the step).
+    /// Front bumper crossed the stop line of `intersection` (its J2735 id) at `t_s`
+    /// (interpolated inside the step).
     Crossing {
         t_s: f64,
         state: PhaseState,
         /// Index of the green window whose [start, end + yellow] holds `t_s`.
         green_index: Option<u32>,
+        // Recordings made before arterials have none: their one intersection's.
+        #[serde(default = "shared::msg::one_intersection_id")]
+        intersection: u32,
     },
     RedLightViolation {
         t_s: f64,
+        #[serde(default = "shared::msg::one_intersection_id")]
+        intersection: u32,
     },
     /// Bumpers overlap in `lane`: reported once when the contact starts.
     Collision {
@@ -79,16 +88,18 @@ pub enum EventKind {
     LaneChangeDone {
         lane: usize,
     },
-    /// The car drove `exit_distance_m` past the stop line.
+    /// The car drove `exit_distance_m` past the last stop line.
     TripFinished,
-    // The car has stood or crawled (below `STALL_SPEED_MPS`) past the stop line for
-    // `STALL_S`: it blocks the intersection. Once per such standstill.
+    // The car has stood or crawled (below `STALL_SPEED_MPS`) past a stop line, in the
+    // intersection's box (`box_m`), for `STALL_S`: it blocks the intersection. Once
+    // per such standstill.
     StalledPastLine {
         past_line_m: f64,
         speed_mps: f64,
     },
     // The run reached its time limit (no `--duration` given) with the car's trip
-    // unfinished: where it was, and how fast.
+    // unfinished: where it was (to the next stop line, or past the last one when
+    // negative), and how fast.
     TripUnfinished {
         to_stop_line_m: f64,
         speed_mps: f64,
@@ -137,10 +148,24 @@ pub struct PlantEvent {
     pub kind: EventKind,
 }
 
+/// One signalized stop line as the referee sees it.
+struct Line {
+    id: u32,
+    stop_line_m: f64,
+    signal: SignalPlan,
+    /// How far past the line a standing car blocks the intersection, m: to the
+    /// trip's end past the last line (as at a lone intersection), else
+    /// `INTERSECTION_BOX_M`, beyond which a standing car queues for the next signal.
+    box_m: f64,
+}
+
+/// Depth of an intersection's box past its stop line on an arterial, m: a car standing
+/// further on queues for the next signal.
+pub const INTERSECTION_BOX_M: f64 = 20.0;
+
 pub struct World {
     pub cars: Vec<CarTruth>,
-    signal: SignalPlan,
-    stop_line_m: f64,
+    lines: Vec<Line>,
     exit_m: f64,
     lane_change_s: f64,
     lanes: usize,
@@ -154,23 +179,25 @@ pub struct World {
 
 impl World {
     pub fn new(fleet: &Fleet, step_s: f64) -> Self {
+        let n_lines = fleet.intersections.len();
         let cars: Vec<CarTruth> = fleet
             .cars
             .iter()
             .map(|c| {
                 let delay_ticks = (c.params.actuator_delay_s / step_s).round() as usize;
+                let x_front_m = fleet.stop_line_m() - c.distance_m;
                 CarTruth {
                     id: c.id,
                     params: c.params.clone(),
                     lane: c.lane,
                     from_lane: c.lane,
                     lane_change_left_s: 0.0,
-                    x_front_m: fleet.stop_line_m() - c.distance_m,
+                    x_front_m,
                     speed_mps: c.speed_mps,
                     accel_mps2: 0.0,
                     delay_line: vec![0.0; delay_ticks.max(1)],
                     delay_head: 0,
-                    crossed: false,
+                    next: fleet.intersection_ahead(x_front_m).unwrap_or(n_lines),
                     slow_past_line_ticks: 0,
                     finished: false,
                 }
@@ -178,10 +205,25 @@ impl World {
             .collect();
         let n = cars.len();
         let lanes = fleet.road.lanes.len();
+        let last = fleet.intersections.len() - 1;
+        let lines = fleet
+            .intersections
+            .iter()
+            .enumerate()
+            .map(|(i, at)| Line {
+                id: at.id,
+                stop_line_m: at.stop_line_m,
+                signal: at.signal.clone(),
+                box_m: if i == last {
+                    fleet.road.exit_distance_m
+                } else {
+                    INTERSECTION_BOX_M
+                },
+            })
+            .collect();
         Self {
             cars,
-            signal: fleet.signal().clone(),
-            stop_line_m: fleet.stop_line_m(),
+            lines,
             exit_m: fleet.road.exit_distance_m,
             lane_change_s: fleet.road.lane_change_s,
             lanes,
@@ -205,11 +247,16 @@ impl World {
                 k,
                 car: c.id,
                 kind: EventKind::TripUnfinished {
-                    to_stop_line_m: self.stop_line_m - c.x_front_m,
+                    to_stop_line_m: self.line_ahead_or_last(c).stop_line_m - c.x_front_m,
                     speed_mps: c.speed_mps,
                 },
             })
             .collect()
+    }
+
+    /// The stop line the car has to cross next, or the last one once past it.
+    fn line_ahead_or_last(&self, c: &CarTruth) -> &Line {
+        &self.lines[c.next.min(self.lines.len() - 1)]
     }
 
     fn sort_lanes(&mut self) {
@@ -284,14 +331,17 @@ impl World {
         }
     }
 
-    /// What car `c`'s camera reads off the signal head at tick `k`: its state while the
-    /// stop line is ahead within `SIGNAL_CAMERA_RANGE_M`, else 0.
+    /// What car `c`'s camera reads off the signal head of the next stop line at tick
+    /// `k`: its state while that line is ahead within `SIGNAL_CAMERA_RANGE_M`, else 0.
     fn signal_seen(&self, c: &CarTruth, k: u64) -> u8 {
-        let d_m = self.stop_line_m - c.x_front_m;
+        let Some(line) = self.lines.get(c.next) else {
+            return 0;
+        };
+        let d_m = line.stop_line_m - c.x_front_m;
         if c.finished || d_m <= 0.0 || d_m > shared::msg::SIGNAL_CAMERA_RANGE_M {
             return 0;
         }
-        self.signal.state_at(k as f64 * self.step_s).code()
+        line.signal.state_at(k as f64 * self.step_s).code()
     }
 
     /// Advance from tick `k` to `k + 1` under `cmds` (indexed like `cars`), appending
@@ -371,33 +421,23 @@ impl World {
                 }
             }
 
-            if !c.crossed && x_old < self.stop_line_m && c.x_front_m >= self.stop_line_m {
-                c.crossed = true;
-                let t_s = t0 + crossing_offset_s(self.stop_line_m - x_old, v_old, a, dt);
-                // A crossing within CROSSING_RESOLUTION_S of a phase change belongs
-                // to the later phase: a plan that aims at the first instant of green
-                // and is tracked to a few microseconds is not a red-light runner.
-                let judged_s = t_s + CROSSING_RESOLUTION_S;
-                let state = self.signal.state_at(judged_s);
-                let green_index = self.signal.window_of_crossing(judged_s).map(|w| w.index);
-                events.push(PlantEvent {
-                    k,
-                    car: c.id,
-                    kind: EventKind::Crossing {
-                        t_s,
-                        state,
-                        green_index,
-                    },
-                });
-                if state == PhaseState::Red {
-                    events.push(PlantEvent {
-                        k,
-                        car: c.id,
-                        kind: EventKind::RedLightViolation { t_s },
-                    });
-                }
+            // Every line passed in this step (one, unless lines lie closer than a step).
+            while let Some(line) = self.lines.get(c.next)
+                && c.x_front_m >= line.stop_line_m
+            {
+                c.next += 1;
+                judge_crossing(c.id, line, t0, (x_old, v_old, a), dt, k, events);
             }
-            judge_past_line(c, self.stop_line_m, self.exit_m, dt, k, events);
+            let last_crossed = c.next.checked_sub(1).map(|i| &self.lines[i]);
+            judge_past_line(
+                c,
+                last_crossed,
+                self.lines.len(),
+                self.exit_m,
+                dt,
+                k,
+                events,
+            );
         }
         self.check_collisions(k, events);
     }
@@ -434,24 +474,70 @@ impl World {
 /// plant step (a car at the speed limit covers 18 mm in it).
 pub const CROSSING_RESOLUTION_S: f64 = 1e-3;
 
-/// The referee past the line: a car standing or crawling there for `STALL_S` (once
-/// per standstill), and the end of its trip `exit_m` past it.
+/// The referee at a line the car's front reached in the step from `t0` (from
+/// position, speed and acceleration `(x_old, v_old, a)`): the crossing, and a
+/// red-light violation if the signal showed red.
+fn judge_crossing(
+    car: u32,
+    line: &Line,
+    t0: f64,
+    (x_old, v_old, a): (f64, f64, f64),
+    dt: f64,
+    k: u64,
+    events: &mut Vec<PlantEvent>,
+) {
+    let t_s = t0 + crossing_offset_s(line.stop_line_m - x_old, v_old, a, dt);
+    // A crossing within CROSSING_RESOLUTION_S of a phase change belongs to the later
+    // phase: a plan that aims at the first instant of green and is tracked to a few
+    // microseconds is not a red-light runner.
+    let judged_s = t_s + CROSSING_RESOLUTION_S;
+    let state = line.signal.state_at(judged_s);
+    let green_index = line.signal.window_of_crossing(judged_s).map(|w| w.index);
+    let intersection = line.id;
+    events.push(PlantEvent {
+        k,
+        car,
+        kind: EventKind::Crossing {
+            t_s,
+            state,
+            green_index,
+            intersection,
+        },
+    });
+    if state == PhaseState::Red {
+        events.push(PlantEvent {
+            k,
+            car,
+            kind: EventKind::RedLightViolation { t_s, intersection },
+        });
+    }
+}
+
+/// The referee past a line (`last_crossed`, of `lines`): a car standing or crawling
+/// in its box for `STALL_S` (once per standstill), and the end of its trip `exit_m`
+/// past the last line.
 fn judge_past_line(
     c: &mut CarTruth,
-    stop_line_m: f64,
+    last_crossed: Option<&Line>,
+    lines: usize,
     exit_m: f64,
     dt: f64,
     k: u64,
     events: &mut Vec<PlantEvent>,
 ) {
-    if c.crossed && c.speed_mps < STALL_SPEED_MPS {
+    let Some(line) = last_crossed else {
+        c.slow_past_line_ticks = 0;
+        return;
+    };
+    let past_line_m = c.x_front_m - line.stop_line_m;
+    if c.speed_mps < STALL_SPEED_MPS && past_line_m < line.box_m {
         c.slow_past_line_ticks += 1;
         if c.slow_past_line_ticks == (STALL_S / dt).round() as u64 {
             events.push(PlantEvent {
                 k,
                 car: c.id,
                 kind: EventKind::StalledPastLine {
-                    past_line_m: c.x_front_m - stop_line_m,
+                    past_line_m,
                     speed_mps: c.speed_mps,
                 },
             });
@@ -459,7 +545,7 @@ fn judge_past_line(
     } else {
         c.slow_past_line_ticks = 0;
     }
-    if c.x_front_m >= stop_line_m + exit_m {
+    if c.next == lines && past_line_m >= exit_m {
         c.finished = true;
         events.push(PlantEvent {
             k,

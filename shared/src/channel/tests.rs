@@ -525,7 +525,7 @@ fn overrides_apply_per_class_and_per_sending_car() {
 
 #[test]
 fn the_rsu_range_cuts_v2i_both_ways_and_never_v2v() {
-    let ch = Channel::new(FaultPlan::ideal(), 4, STEP).with_rsu_range_m(Some(250.0));
+    let ch = Channel::new(FaultPlan::ideal(), 4, STEP).with_rsu_ranges_m([Some(250.0)]);
     let mut links = LinkStates::new(&[1, 2, RSU_ID]);
     for seq in 0..200 {
         // RSU to car and car to RSU, just outside and just inside.
@@ -541,7 +541,7 @@ fn the_rsu_range_cuts_v2i_both_ways_and_never_v2v() {
     }
     // With the fault plan's own V2I cut the shorter one holds.
     let cut = plan("[range]\ncutoff_v2i_m = 100\n");
-    let ch = Channel::new(cut, 4, STEP).with_rsu_range_m(Some(250.0));
+    let ch = Channel::new(cut, 4, STEP).with_rsu_ranges_m([Some(250.0)]);
     let d = ch.decide(&mut links, &rx(MsgClass::Spat, RSU_ID, 2, 0, 150.0, 0.0));
     assert_eq!(d, Outcome::Dropped(DropReason::OutOfRange));
 }

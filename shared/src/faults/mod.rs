@@ -23,7 +23,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::input::{Bound, Checker, InputError, toml_error, unit_of};
-use crate::msg::{MsgClass, RSU_ID};
+use crate::msg::{MsgClass, RSU_ID, is_rsu};
 use crate::rng::{counter_hash, splitmix_at, standard_normal, unit_f64};
 
 /// Latency of the ideal channel, ms: one 10 ms plant step, which with the 50 ms
@@ -318,10 +318,16 @@ pub struct Reception {
 }
 
 impl Reception {
-    /// Whether the sender or the receiver is the RSU.
+    /// Whether the sender or the receiver is an RSU.
     pub fn is_v2i(&self) -> bool {
-        self.sender == RSU_ID || self.receiver == RSU_ID
+        is_rsu(self.sender) || is_rsu(self.receiver)
     }
+}
+
+/// Whether node `named` of a fault plan (a car id, or [`RSU_ID`] for `"rsu"`) is node
+/// `id` on the air: `"rsu"` names every RSU of an arterial.
+fn names_node(named: u32, id: u32) -> bool {
+    named == id || (named == RSU_ID && is_rsu(id))
 }
 
 /// The kinds of scheduled fault, as the file names them (`kind = "link_down"`).
@@ -392,9 +398,12 @@ impl Scheduled {
                 sender,
                 receiver,
                 one_way,
-            } => (s == sender && r == receiver) || (!one_way && s == receiver && r == sender),
-            Fault::RsuDown => s == RSU_ID || r == RSU_ID,
-            Fault::V2vDown => s != RSU_ID && r != RSU_ID,
+            } => {
+                let (is, ir) = (names_node(sender, s), names_node(receiver, r));
+                (is && ir) || (!one_way && names_node(receiver, s) && names_node(sender, r))
+            }
+            Fault::RsuDown => is_rsu(s) || is_rsu(r),
+            Fault::V2vDown => !is_rsu(s) && !is_rsu(r),
             Fault::GpsError { .. } | Fault::Malformed { .. } => false,
         }
     }
@@ -649,11 +658,12 @@ impl FaultPlan {
         true
     }
 
-    /// Whether node `sender` (a car, or `RSU_ID`) sends malformed messages at `t_s`
-    /// (a `malformed` fault).
+    /// Whether node `sender` (a car, or an RSU) sends malformed messages at `t_s`
+    /// (a `malformed` fault; `node = "rsu"`, [`RSU_ID`], is every RSU of an arterial).
     pub fn malformed_at(&self, sender: u32, t_s: f64) -> bool {
         self.scheduled.iter().any(|s| {
-            matches!(s.fault, Fault::Malformed { sender: n } if n == sender) && s.active_at(t_s)
+            matches!(s.fault, Fault::Malformed { sender: n } if names_node(n, sender))
+                && s.active_at(t_s)
         })
     }
 

@@ -725,3 +725,29 @@ fn a_latency_beyond_ten_seconds_is_refused() {
         "lost, not late",
     );
 }
+
+/// On an arterial every intersection has its RSU on the air; `"rsu"` in a fault
+/// plan names all of them, in every kind that names a node.
+#[test]
+fn rsu_names_every_rsu_of_an_arterial() {
+    let second = crate::msg::rsu_id(1);
+    let rx = |sender: u32, receiver: u32| Reception {
+        class: MsgClass::Spat,
+        sender,
+        receiver,
+        seq: 1,
+        distance_m: 10.0,
+        sent_t_s: 6.0,
+    };
+    let plan = |body: &str| FaultPlan::from_toml_str(&format!("[[scheduled]]\n{body}"), FILE);
+    let link = plan("kind = \"link_down\"\nsender = \"rsu\"\nreceiver = 2\none_way = true\n")
+        .expect("link");
+    assert!(link.scheduled_drop(&rx(RSU_ID, 2)) && link.scheduled_drop(&rx(second, 2)));
+    assert!(!link.scheduled_drop(&rx(second, 3)) && !link.scheduled_drop(&rx(2, second)));
+    let down = plan("kind = \"rsu_down\"\n").expect("down");
+    assert!(down.scheduled_drop(&rx(second, 2)) && down.scheduled_drop(&rx(2, second)));
+    assert!(!down.scheduled_drop(&rx(1, 2)));
+    let bad = plan("kind = \"malformed\"\nsender = \"rsu\"\n").expect("malformed");
+    assert!(bad.malformed_at(second, 0.0) && !bad.malformed_at(2, 0.0));
+    assert!(Reception { ..rx(second, 2) }.is_v2i() && !rx(1, 2).is_v2i());
+}

@@ -63,9 +63,9 @@ impl Flow {
     }
 }
 
-/// The ids flows may give: up to the RSU's id (`crate::msg::RSU_ID`), exclusive.
+/// The ids flows may give: up to the RSUs' (`crate::msg::FIRST_RSU_ID`), exclusive.
 pub(super) fn ids_fit(first_id: u64, releases: f64) -> bool {
-    first_id as f64 + releases < crate::msg::RSU_ID as f64
+    first_id as f64 + releases < crate::msg::FIRST_RSU_ID as f64
 }
 
 /// One car entering the scenario.
@@ -134,7 +134,7 @@ pub fn flow_releases(flows: &[Flow], road: &Road, seed: u64, first_id: u32) -> V
             .then(a.flow.cmp(&b.flow))
     });
     for (i, r) in out.iter_mut().enumerate() {
-        // Validation keeps first_id + the bound on releases below RSU_ID.
+        // Validation keeps first_id + the bound on releases below FIRST_RSU_ID.
         r.id = first_id.saturating_add(i as u32);
     }
     out
@@ -293,10 +293,10 @@ impl Checker<'_> {
             } else if inputs_ok && !ids_fit(first_id, total - explicit_cars as f64) {
                 let message = format!(
                     "flow cars are numbered after the largest [[car]] id ({}), and up to \
-                     {total:.0} of them would reach the id reserved for the RSU ({}): \
-                     give the cars smaller ids",
+                     {total:.0} of them would reach the ids reserved for the RSUs ({} \
+                     and up): give the cars smaller ids",
                     first_id - 1,
-                    crate::msg::RSU_ID
+                    crate::msg::FIRST_RSU_ID
                 );
                 self.fail(Some(rf.to_s.span()), &key("to_s"), message);
             }

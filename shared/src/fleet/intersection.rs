@@ -135,6 +135,13 @@ impl Checker<'_> {
         if tables.get_ref().is_empty() {
             let message = "no intersections: give at least one [[intersection]] table";
             self.fail(Some(tables.span()), "intersection", message.to_string());
+        } else if tables.get_ref().len() > crate::msg::MAX_RSUS {
+            let message = format!(
+                "{} intersections: a run has at most {} (one RSU process each)",
+                tables.get_ref().len(),
+                crate::msg::MAX_RSUS
+            );
+            self.fail(Some(tables.span()), "intersection", message);
         }
         let mut out: Vec<Intersection> = Vec::with_capacity(tables.get_ref().len());
         for (i, spanned) in tables.get_ref().iter().enumerate() {

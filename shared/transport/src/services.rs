@@ -7,18 +7,26 @@ use super::*;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RunSize {
     pub vehicles: usize,
+    /// One per intersection: each publishes its SPaT, MAP and plan on the shared
+    /// services (`spat`, `map`, `plan` have that many publishers).
+    pub rsus: usize,
 }
 
 impl RunSize {
-    /// Slots of the `done` event: vehicles 0..n-1 by fleet order, the RSU last.
-    pub fn rsu_slot(&self) -> usize {
-        self.vehicles
+    /// Slots of the `done` event: vehicles 0..n-1 by fleet order, then the RSUs in
+    /// the fleet's intersection order.
+    pub fn rsu_slot(&self, index: usize) -> usize {
+        self.vehicles + index
+    }
+    /// The largest slot.
+    fn last_slot(&self) -> usize {
+        self.children().saturating_sub(1)
     }
     fn children(&self) -> usize {
-        self.vehicles + 1
+        self.vehicles + self.rsus
     }
     fn nodes(&self) -> usize {
-        self.vehicles + 2
+        self.children() + 1
     }
     /// Queue depth of the plan service: a whole revision (one entry per car) may be
     /// sent in one tick, and a second before the first is drained.
@@ -31,10 +39,10 @@ impl RunSize {
         2 * self.vehicles + QUEUE_DEPTH
     }
     /// Most decisions a receiver makes in a tick, the length of a `decisions` sample:
-    /// at most one message per sender and class (BSMs of every car, SPaT, MAP, its
-    /// plan entry), with room for a plan revised twice.
+    /// at most one message per sender and class (BSMs of every car; of every RSU its
+    /// SPaT, MAP and plan entry), with room for a plan revised twice.
     pub fn decisions_per_tick(&self) -> usize {
-        self.vehicles + 3 * QUEUE_DEPTH
+        self.vehicles + 3 * QUEUE_DEPTH * self.rsus.max(1)
     }
 }
 
@@ -231,6 +239,7 @@ impl RunServices {
         vehicle_ids: &[u32],
     ) -> Result<Self, TransportError> {
         let n = size.vehicles;
+        let rsus = size.rsus.max(1);
         let sensed = vehicle_ids
             .iter()
             .map(|&id| pubsub::<Sensed, ()>(node, &sensed_name(id), role, 1, 1, 2))
@@ -246,18 +255,18 @@ impl RunServices {
                 size.children(),
                 1,
                 size.nodes(),
-                size.rsu_slot(),
+                size.last_slot(),
             )?,
             bsm: pubsub(node, "bsm", role, n.max(1), 1, size.nodes())?,
             air: slice_service(node, "air", role, 1, size.children(), size.nodes())?,
-            spat: pubsub(node, "spat", role, 1, size.children(), size.nodes())?,
-            map: pubsub(node, "map", role, 1, size.children(), size.nodes())?,
+            spat: pubsub(node, "spat", role, rsus, size.children(), size.nodes())?,
+            map: pubsub(node, "map", role, rsus, size.children(), size.nodes())?,
             cmd: pubsub(node, "cmd", role, n.max(1), 1, size.nodes())?,
             plan: pubsub_deep(
                 node,
                 "plan",
                 role,
-                1,
+                rsus,
                 size.children(),
                 size.nodes(),
                 size.plan_depth(),
@@ -340,25 +349,37 @@ impl RunServices {
             self.air.dynamic_config().number_of_subscribers(),
             kids,
         );
+        // The RSUs publish SPaT, MAP and plans; every vehicle and the plant read them.
+        let rsus = self.size.rsus;
         need(
             "spat publishers",
             self.spat.dynamic_config().number_of_publishers(),
-            1,
+            rsus,
+        );
+        need(
+            "map publishers",
+            self.map.dynamic_config().number_of_publishers(),
+            rsus,
+        );
+        need(
+            "plan publishers",
+            self.plan.dynamic_config().number_of_publishers(),
+            rsus,
         );
         need(
             "spat subscribers",
             self.spat.dynamic_config().number_of_subscribers(),
-            kids,
+            n + 1,
         );
         need(
             "map subscribers",
             self.map.dynamic_config().number_of_subscribers(),
-            kids,
+            n + 1,
         );
         need(
             "plan subscribers",
             self.plan.dynamic_config().number_of_subscribers(),
-            kids,
+            n + 1,
         );
         need(
             "decisions publishers",

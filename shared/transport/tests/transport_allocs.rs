@@ -36,7 +36,10 @@ fn publishing_draining_notifying_and_waiting_allocate_nothing() {
     let _cleanup = Cleanup(run_id.clone());
     let domain = Domain::new(&run_id).unwrap();
     let node = domain.node("allocs").unwrap();
-    let size = RunSize { vehicles: 2 };
+    let size = RunSize {
+        vehicles: 2,
+        rsus: 1,
+    };
     let s = RunServices::build(&node, transport::Role::Creator, size, &[1, 2]).unwrap();
     let bsm_pub = transport::publisher(&s.bsm, "bsm").unwrap();
     let bsm_sub = transport::subscriber(&s.bsm, "bsm").unwrap();
@@ -45,7 +48,10 @@ fn publishing_draining_notifying_and_waiting_allocate_nothing() {
     let notifier = transport::notifier(&s.tick_event, "tick", 0).unwrap();
     let listener = transport::listener(&s.tick_event, "tick").unwrap();
     let tick = shared::msg::Tick::default();
-    let meta = TxMeta { true_x_m: 1.0 };
+    let meta = TxMeta {
+        true_x_m: 1.0,
+        ..TxMeta::default()
+    };
 
     let mut seen = 0u64;
     let round = |seen: &mut u64| {

@@ -91,7 +91,10 @@ impl CoopController {
         let settled = self
             .plan_heard
             .is_some_and(|(id, k)| id == plan.plan_id && b.k >= k + settle_k);
+        // An arrival at another signal (the reference crossed ours and plans the next
+        // one) says nothing of our plan.
         settled
+            && b.arrival_intersection_id == plan.intersection_id
             && b.planned_arrival_s.is_finite()
             && plan.predecessor_arrival_s.is_finite()
             && (b.planned_arrival_s - plan.predecessor_arrival_s).abs() > PLAN_MISMATCH_S

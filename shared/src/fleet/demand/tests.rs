@@ -335,11 +335,14 @@ fn flow_ids_stay_below_the_rsu_id() {
     assert_eq!(e.key.as_deref(), Some("flow[0].to_s"), "{e}");
     assert!(e.message.contains("reserved for the RSU"), "{e}");
     let no_flow = &ARTERIAL[..ARTERIAL.find("[[flow]]").unwrap()];
-    let text = format!(
-        "{no_flow}[[car]]\nid = 4294967295\nlane = \"a\"\nspeed_mps = 10.0\ndistance_m = 200.0\n"
-    );
-    let e = error_of(&text);
-    assert_eq!(e.key.as_deref(), Some("car[0].id"), "{e}");
+    // Every RSU of an arterial has its id on the air: the 64 ids from FIRST_RSU_ID up.
+    for id in [crate::msg::RSU_ID, crate::msg::FIRST_RSU_ID] {
+        let text = format!(
+            "{no_flow}[[car]]\nid = {id}\nlane = \"a\"\nspeed_mps = 10.0\ndistance_m = 200.0\n"
+        );
+        let e = error_of(&text);
+        assert_eq!(e.key.as_deref(), Some("car[0].id"), "{e}");
+    }
 }
 
 #[test]
