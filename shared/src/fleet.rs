@@ -85,8 +85,11 @@ pub struct Car {
     pub lane: usize,
     /// Initial speed, m/s.
     pub speed_mps: f64,
-    /// Initial distance from the front bumper to the stop line, m (> 0).
+    /// Initial distance from the front bumper to the (first) stop line, m (> 0).
     pub distance_m: f64,
+    /// When the car enters the road, s (0: present from the start). A car entering
+    /// where another one still is waits until the spot is clear.
+    pub enter_s: f64,
     /// The fleet's defaults with this car's overrides applied.
     pub params: VehicleParams,
 }
@@ -114,6 +117,29 @@ impl Fleet {
         self.intersections
             .iter()
             .position(|i| x_front_m < i.stop_line_m)
+    }
+
+    /// The scenario with every flow's releases for `seed` as `[[car]]`s entering at
+    /// their release times (`Fleet::releases`), and no flow: what a run runs, and
+    /// what its recording keeps. A fleet without flows is returned as it is.
+    pub fn released(mut self, seed: u64) -> Fleet {
+        if self.flows.is_empty() {
+            return self;
+        }
+        self.cars = self
+            .releases(seed)
+            .into_iter()
+            .map(|r| Car {
+                id: r.id,
+                lane: r.lane,
+                speed_mps: r.speed_mps,
+                distance_m: r.distance_m,
+                enter_s: r.t_s,
+                params: r.params,
+            })
+            .collect();
+        self.flows.clear();
+        self
     }
 
     /// Every node that may transmit: the cars by id, then each intersection's RSU
@@ -271,6 +297,8 @@ struct RawCar {
     speed_mps: Spanned<f64>,
     distance_m: Spanned<f64>,
     #[serde(default)]
+    enter_s: Option<Spanned<f64>>,
+    #[serde(default)]
     overrides: Option<RawParams>,
 }
 
@@ -312,8 +340,15 @@ struct CarFile {
     lane: String,
     speed_mps: f64,
     distance_m: f64,
+    #[serde(skip_serializing_if = "is_zero")]
+    enter_s: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     overrides: Option<RawParams>,
+}
+
+/// A car present from the start writes no `enter_s` (the files before it).
+fn is_zero(t: &f64) -> bool {
+    *t == 0.0
 }
 
 impl From<Fleet> for FleetFile {
@@ -340,6 +375,7 @@ impl From<Fleet> for FleetFile {
                         .unwrap_or_else(|| format!("<lane index {}>", c.lane)),
                     speed_mps: c.speed_mps,
                     distance_m: c.distance_m,
+                    enter_s: c.enter_s,
                     overrides: (overrides != RawParams::default()).then_some(overrides),
                 }
             })
@@ -568,6 +604,11 @@ impl Checker<'_> {
                     message,
                 );
             }
+            let enter_s = self.opt_number(
+                &format!("car[{i}].enter_s"),
+                &rc.enter_s,
+                Bound::NonNegative,
+            );
             let params = match &rc.overrides {
                 Some(o) => {
                     self.params(&format!("car[{i}].overrides"), o);
@@ -575,7 +616,9 @@ impl Checker<'_> {
                 }
                 None => defaults.clone(),
             };
-            if self.errors.len() == errors_before && defaults_ok {
+            // Cars entering later may enter where one stood at the start.
+            if self.errors.len() == errors_before && defaults_ok && enter_s.is_none_or(|t| t == 0.0)
+            {
                 placed.push(i);
             }
             cars.push(Car {
@@ -583,6 +626,7 @@ impl Checker<'_> {
                 lane: lane.unwrap_or(0),
                 speed_mps: speed,
                 distance_m: distance,
+                enter_s: enter_s.unwrap_or(0.0),
                 params,
             });
         }

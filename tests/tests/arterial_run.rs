@@ -199,3 +199,115 @@ fn a_two_signal_corridor_runs_both_policies_safely_and_the_second_rsu_plans_each
         }
     }
 }
+
+/// The corridor with its twelve cars at t = 0 and a flow that keeps cars coming for a
+/// minute (700 veh/h/lane, Poisson).
+fn corridor_with_demand(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(corridor()).unwrap();
+    let text = text.replacen(
+        "lane_change_s = 3.0\n",
+        "lane_change_s = 3.0\nentry_distance_m = 300.0\n",
+        1,
+    ) + "\n[[flow]]\nvehicles_per_hour = 700.0\nto_s = 60.0\nspeed_min_mps = 11.0\n\
+         speed_max_mps = 13.89\n";
+    let path = dir.join("demand.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Cars enter during the run as processes of their own: the vehicle processes alive
+/// (by the manifest's start and exit of each, in sim time) rise as the flow releases
+/// cars and fall as trips end; every car, present or entering, crosses both signals
+/// safely; and the run is byte-identical when repeated.
+#[test]
+fn cars_entering_over_time_are_processes_that_come_and_go() {
+    let dir = tempfile::tempdir().unwrap();
+    let fleet = corridor_with_demand(dir.path());
+    for policy in ["ego", "coop"] {
+        let out = dir.path().join(format!("{policy}.mcap"));
+        let mut c = plant();
+        c.arg("run")
+            .arg(&fleet)
+            .args(["--policy", policy, "--seed", "3", "--quiet", "--out"])
+            .arg(&out)
+            .stdin(std::process::Stdio::null());
+        let o = run_with_timeout(c, LIMIT);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let m = metrics_json(&out);
+        let cars = m["vehicles"].as_array().unwrap().len();
+        assert!(cars > 20, "{policy}: the flow released {} cars", cars - 12);
+        let r = referee(&out);
+        assert!(
+            r.other.iter().all(|e| e["kind"] == "entered"
+                || e["kind"].as_str().unwrap().starts_with("lane_change")),
+            "{policy}: {:?}",
+            r.other
+        );
+        assert_eq!(
+            r.other.iter().filter(|e| e["kind"] == "entered").count(),
+            cars - 12
+        );
+        let t = &m["totals"];
+        assert_eq!(t["collisions"], 0, "{policy}: {t}");
+        assert_eq!(t["red_light_violations"], 0, "{policy}: {t}");
+        assert!(t["min_gap_m"].as_f64().unwrap() >= 2.0, "{policy}: {t}");
+        assert_eq!(t["finished"].as_u64().unwrap() as usize, cars, "{policy}");
+        for v in m["vehicles"].as_array().unwrap() {
+            let id = v["id"].as_u64().unwrap();
+            for at in [FIRST, SECOND] {
+                assert!(
+                    r.crossings.contains_key(&(id, at)),
+                    "{policy}: car {id} at {at}"
+                );
+            }
+        }
+
+        let lives: Vec<(f64, Option<f64>)> = manifest(&out)["processes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|p| p["role"].as_str().unwrap().starts_with("vehicle"))
+            .map(|p| (p["started_s"].as_f64().unwrap(), p["exited_s"].as_f64()))
+            .collect();
+        assert_eq!(lives.len(), cars, "{policy}: one process per car");
+        let alive = |t: f64| {
+            lives
+                .iter()
+                .filter(|(s, e)| *s <= t && e.is_none_or(|e| e > t))
+                .count()
+        };
+        let (peak_t, peak) = (0..2000)
+            .map(|i| i as f64 * 0.1)
+            .map(|t| (t, alive(t)))
+            .max_by_key(|(_, n)| *n)
+            .unwrap();
+        assert!(
+            peak > alive(0.0),
+            "{policy}: {} processes at the start, never more",
+            alive(0.0)
+        );
+        let later_low = (0..2000)
+            .map(|i| peak_t + i as f64 * 0.1)
+            .map(alive)
+            .min()
+            .unwrap();
+        assert!(
+            later_low < peak / 2,
+            "{policy}: {peak} alive at {peak_t} s, never fewer"
+        );
+        if policy == "coop" {
+            let again = dir.path().join("again.mcap");
+            let mut c = plant();
+            c.arg("run")
+                .arg(&fleet)
+                .args(["--policy", policy, "--seed", "3", "--quiet", "--out"])
+                .arg(&again);
+            let o = run_with_timeout(c, LIMIT);
+            assert!(o.status.success());
+            assert!(
+                std::fs::read(&out).unwrap() == std::fs::read(&again).unwrap(),
+                "two runs with cars entering differ"
+            );
+        }
+    }
+}

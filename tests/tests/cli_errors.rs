@@ -94,20 +94,6 @@ fn an_invalid_arterial_is_exit_2_with_file_line_and_key() {
     );
 }
 
-/// The format lands before the launcher runs it: a valid arterial with flows is
-/// refused as what this plant cannot run yet, exit 2, nothing recorded, never run
-/// without the cars its flows release.
-#[test]
-fn a_valid_arterial_with_flows_is_refused_until_the_plant_spawns_cars() {
-    let (out, file) = run_fleet(ARTERIAL);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains(&file) && err.contains("1 flow(s) releasing cars"),
-        "{err}"
-    );
-}
-
 #[test]
 fn unknown_key_and_syntax_error_are_exit_2() {
     for text in [

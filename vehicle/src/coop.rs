@@ -466,8 +466,12 @@ impl CoopController {
         {
             return back_to_cruise();
         }
+        // No profile it can drive to the plan's arrival (planned from a crawl past the
+        // signal before, the profile failed, and the leader held 4.8 m/s over the
+        // whole block and its cluster missed the green): back to cruise speed, which
+        // the safety layers bound, until one can be planned.
         let Some(l) = &self.leader else {
-            return 0.0;
+            return back_to_cruise();
         };
         let r = l.profile.sample(now);
         let ahead = l.profile.sample(now + p.actuator_delay_s);

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
 use shared::channel::{self, Channel, HoldBuffer};
 use shared::faults::FaultPlan;
@@ -68,8 +68,10 @@ fn main() -> Result<()> {
         rsus: fleet.intersections.len(),
     };
     let services = RunServices::build(&node, Role::Opener, size, &[args.id])?;
-    let ports = ObuPorts::open(&services, args.id)?;
+    // Every port before the `sensed` subscriber: the plant takes that one as the sign
+    // that a car entering during the run is ready (`RunServices::vehicle_connected`).
     let mut lockstep = Lockstep::new(&services, args.slot)?;
+    let ports = ObuPorts::open(&services, args.id)?;
     if args.bare {
         return Ok(lockstep.answer_every_tick()?);
     }
@@ -81,7 +83,11 @@ fn main() -> Result<()> {
     let mut allocs = transport::alloc_count::TickAllocs::from_env(&format!("vehicle_{}", args.id));
     // Stop tick or an orphaned child: leave the loop, drop the ports, exit.
     while let TickWait::Tick(tick) = lockstep.wait_tick()? {
-        let trip_over = obu.tick(&tick)?;
+        let trip_over = match obu.tick(&tick)? {
+            // Not on the road yet: the plant does not wait for us.
+            Answer::NotYet => continue,
+            Answer::Done { trip_over } => trip_over,
+        };
         lockstep.done()?;
         allocs.tick_done(tick.k, false);
         // The trip is over: the plant no longer waits for this car, which leaves.
@@ -110,8 +116,6 @@ impl ObuPorts {
     fn open(services: &RunServices, id: u32) -> Result<Self> {
         let sensed_name = transport::sensed_service_name(id);
         Ok(Self {
-            sensed: transport::subscriber(&services.sensed[0], &sensed_name)?,
-            sensed_name,
             bsm: transport::publisher(&services.bsm, "bsm")?,
             air: transport::slice_subscriber(&services.air, "air")?,
             spat: transport::subscriber(&services.spat, "spat")?,
@@ -123,8 +127,20 @@ impl ObuPorts {
                 "decisions",
                 services.size.decisions_per_tick(),
             )?,
+            // Last: see `main`.
+            sensed: transport::subscriber(&services.sensed[0], &sensed_name)?,
+            sensed_name,
         })
     }
+}
+
+/// What the car did with a tick.
+enum Answer {
+    /// It is not on the road yet (it enters later): nothing to say.
+    NotYet,
+    Done {
+        trip_over: bool,
+    },
 }
 
 /// Messages by class, one buffer each, waiting for a tick.
@@ -173,6 +189,11 @@ struct Obu {
     /// Below the controller, whatever it is: see `vehicle::envelope`.
     envelope: Envelope,
     msg_cnt: u32,
+    /// On the road (its first sensing came).
+    entered: bool,
+    /// A sensing read ahead of the tick it is for (a car that enters during the run
+    /// may still be working through the ticks before its entry).
+    early: Option<Sensed>,
 }
 
 impl Obu {
@@ -243,16 +264,23 @@ impl Obu {
             envelope: Envelope::new(route[0].onboard, car.params.clone(), args.step),
             route,
             msg_cnt: 0,
+            entered: false,
+            early: None,
         })
     }
 
-    /// One tick; true when the car's trip is over (it answers, then leaves).
-    fn tick(&mut self, tick: &Tick) -> Result<bool> {
+    /// One tick: `Done` with whether the car's trip is over (it answers, then
+    /// leaves), or `NotYet` before it is on the road.
+    fn tick(&mut self, tick: &Tick) -> Result<Answer> {
         let k = tick.k;
-        // One sensing per tick, published before the tick: the first of tick k is it.
-        let sensed =
-            transport::receive_first(&self.ports.sensed, &self.ports.sensed_name, |s| s.k == k)?
-                .with_context(|| format!("tick {k}: no sensed state from the plant"))?;
+        let Some(sensed) = self.sensing_for(k)? else {
+            if self.entered {
+                bail!("tick {k}: no sensed state from the plant");
+            }
+            self.listen_before_entry(k)?;
+            return Ok(Answer::NotYet);
+        };
+        self.entered = true;
         self.read_air(k)?;
         self.decide(k, sensed.x_front_m - self.params.antenna_to_front_m)?;
         self.deliver(k);
@@ -269,7 +297,33 @@ impl Obu {
         };
         self.envelope.apply(&sensed, &self.inbox, &mut cmd);
         self.send(tick, &sensed, cmd, planned_arrival_s)?;
-        Ok(sensed.finished == 1)
+        Ok(Answer::Done {
+            trip_over: sensed.finished == 1,
+        })
+    }
+
+    /// The plant's sensing for tick `k`: one per tick on the road, published before
+    /// the tick. One for a later tick is kept for it.
+    fn sensing_for(&mut self, k: u64) -> Result<Option<Sensed>> {
+        if self.early.is_none() {
+            let (sub, name) = (&self.ports.sensed, &self.ports.sensed_name);
+            self.early = transport::receive_first(sub, name, |s| s.k >= k)?;
+        }
+        Ok(self.early.take_if(|s| s.k == k))
+    }
+
+    /// Before its entry the car hears nothing, but keeps its queues drained: what was
+    /// sent from the tick before it enters on is on the air for it then, and what was
+    /// sent earlier is dropped at the tick it would have been decided in, so that
+    /// when it enters does not depend on how far behind its process ran.
+    fn listen_before_entry(&mut self, k: u64) -> Result<()> {
+        self.read_air(k)?;
+        let on_air = &mut self.on_air;
+        on_air.bsm.release_due(k, |_| {});
+        on_air.spat.release_due(k, |_| {});
+        on_air.map.release_due(k, |_| {});
+        on_air.plan.release_due(k, |_| {});
+        Ok(())
     }
 
     /// On an arterial: once the car's front has passed the stop line ahead, the next

@@ -15,8 +15,9 @@ use clap::{Args, Parser, Subcommand};
 /// The limits of a run, the same flags on `run`, `compare` and `sweep`.
 #[derive(Args, Debug, Clone, Copy)]
 pub struct LimitArgs {
-    /// Without --duration, the longest sim time a run may take: a trip unfinished
-    /// then is an error (exit 3, a trip_unfinished event per car).
+    /// Without --duration, the longest sim time a run may take after its last car
+    /// entered: a trip unfinished then is an error (exit 3, a trip_unfinished event
+    /// per car).
     #[arg(long, default_value_t = plant::launch::DEFAULT_MAX_SIM_S)]
     pub max_sim_s: f64,
     /// How long start-up may take until every process has its ports (s).

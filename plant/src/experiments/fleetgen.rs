@@ -63,6 +63,7 @@ pub fn generate(opts: &GenOptions) -> Result<Fleet, String> {
             lane,
             speed_mps: (rng.range(11.0, 15.0) * 100.0).round() / 100.0,
             distance_m: d,
+            enter_s: 0.0,
             params: base.defaults.clone(),
         });
     }

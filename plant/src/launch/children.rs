@@ -9,10 +9,10 @@ use anyhow::{Context, Result, anyhow, bail};
 use shared::policy::Policy;
 
 /// What every child is told on its command line.
-pub struct ChildArgs<'a> {
-    pub run_id: &'a str,
-    pub fleet_path: &'a Path,
-    pub faults_path: &'a Path,
+pub struct ChildArgs {
+    pub run_id: String,
+    pub fleet_path: PathBuf,
+    pub faults_path: PathBuf,
     pub step_s: f64,
     pub seed: u64,
     pub policy: Policy,
@@ -26,6 +26,20 @@ struct ChildProc {
     child: Child,
     /// Seen exited and reaped.
     exited: bool,
+    /// Seen with every port (a vehicle started during the run).
+    connected: bool,
+    /// The ticks it was started in and seen exited in.
+    started_k: u64,
+    exited_k: Option<u64>,
+}
+
+/// One child as the manifest lists it.
+pub struct ChildInfo {
+    pub role: String,
+    pub pid: u32,
+    /// The tick it was started in (0: before the first) and seen exited in.
+    pub started_k: u64,
+    pub exited_k: Option<u64>,
 }
 
 /// A child that exited while the run expected it to answer: its slot, its name and
@@ -36,50 +50,92 @@ pub struct Death {
     pub status: String,
 }
 
-/// The children, in the order they were spawned: the RSUs, then the vehicles.
+/// The children, in the order they were spawned: the RSUs, then the vehicles (those
+/// present from the start, then each entering car's as it comes).
 pub struct Children {
     procs: Vec<ChildProc>,
-    /// Slot -> index in `procs`.
+    /// Slot -> index in `procs` (`usize::MAX`: not spawned yet).
     by_slot: Vec<usize>,
+    args: ChildArgs,
+    vehicle_bin: PathBuf,
+    /// The lockstep's tick, for the processes' lifetimes.
+    now_k: u64,
 }
 
 impl Children {
     /// Spawn one RSU per intersection (`rsu_ids`, in fleet order: slot `ids.len()`
-    /// and on) and one vehicle per id (slot = its index). A lone RSU is `rsu`; an
-    /// arterial's are `rsu <intersection id>`.
-    pub fn spawn(args: &ChildArgs<'_>, ids: &[u32], rsu_ids: &[u32]) -> Result<Self> {
+    /// and on) and the vehicle of every id (slot = its index) `present` says is on
+    /// the road from the start. A lone RSU is `rsu`; an arterial's are `rsu
+    /// <intersection id>`.
+    pub fn spawn(
+        args: ChildArgs,
+        ids: &[u32],
+        present: impl Fn(usize) -> bool,
+        rsu_ids: &[u32],
+    ) -> Result<Self> {
         let rsu_bin = sibling_binary("rsu")?;
-        let vehicle_bin = sibling_binary("vehicle")?;
         let mut children = Children {
             procs: Vec::with_capacity(ids.len() + rsu_ids.len()),
             by_slot: vec![usize::MAX; ids.len() + rsu_ids.len()],
+            args,
+            vehicle_bin: sibling_binary("vehicle")?,
+            now_k: 0,
         };
         for (index, intersection_id) in rsu_ids.iter().enumerate() {
             let slot = ids.len() + index;
-            let mut rsu = child_command(&rsu_bin, args);
+            let mut rsu = child_command(&rsu_bin, &children.args);
             rsu.arg("--slot")
                 .arg(slot.to_string())
                 .arg("--intersection")
                 .arg(index.to_string())
                 .arg("--policy")
-                .arg(args.policy.name());
+                .arg(children.args.policy.name());
             let name = match rsu_ids.len() {
                 1 => "rsu".to_string(),
                 _ => format!("rsu {intersection_id}"),
             };
             children.push(name, slot, &mut rsu, &rsu_bin)?;
         }
-        for (slot, id) in ids.iter().enumerate() {
-            let mut v = child_command(&vehicle_bin, args);
-            v.arg("--id")
-                .arg(id.to_string())
-                .arg("--slot")
-                .arg(slot.to_string())
-                .arg("--policy")
-                .arg(args.policy.name());
-            children.push(format!("vehicle {id}"), slot, &mut v, &vehicle_bin)?;
+        for (slot, &id) in ids.iter().enumerate().filter(|(slot, _)| present(*slot)) {
+            children.spawn_vehicle(slot, id)?;
         }
         Ok(children)
+    }
+
+    /// Spawn the vehicle process of car `id` (lockstep slot `slot`).
+    pub fn spawn_vehicle(&mut self, slot: usize, id: u32) -> Result<()> {
+        let mut v = child_command(&self.vehicle_bin, &self.args);
+        v.arg("--id")
+            .arg(id.to_string())
+            .arg("--slot")
+            .arg(slot.to_string())
+            .arg("--policy")
+            .arg(self.args.policy.name());
+        let bin = self.vehicle_bin.clone();
+        self.push(format!("vehicle {id}"), slot, &mut v, &bin)
+    }
+
+    /// Whether the process of `slot` has been started.
+    pub fn spawned(&self, slot: usize) -> bool {
+        self.by_slot[slot] != usize::MAX
+    }
+
+    /// Whether the process of `slot` was seen with every port.
+    pub fn connected(&self, slot: usize) -> bool {
+        self.procs
+            .get(self.by_slot[slot])
+            .is_some_and(|p| p.connected)
+    }
+
+    pub fn mark_connected(&mut self, slot: usize) {
+        if let Some(p) = self.procs.get_mut(self.by_slot[slot]) {
+            p.connected = true;
+        }
+    }
+
+    /// The lockstep is at tick `k` (the processes' lifetimes are told in ticks).
+    pub fn set_tick(&mut self, k: u64) {
+        self.now_k = k;
     }
 
     fn push(&mut self, name: String, slot: usize, cmd: &mut Proc, bin: &Path) -> Result<()> {
@@ -92,6 +148,9 @@ impl Children {
             slot,
             child,
             exited: false,
+            connected: false,
+            started_k: self.now_k,
+            exited_k: None,
         });
         Ok(())
     }
@@ -102,6 +161,7 @@ impl Children {
         for p in self.procs.iter_mut().filter(|p| !p.exited) {
             if let Ok(Some(status)) = p.child.try_wait() {
                 p.exited = true;
+                p.exited_k = Some(self.now_k);
                 out.push(Death {
                     slot: p.slot,
                     process: p.name.clone(),
@@ -122,6 +182,7 @@ impl Children {
         let _ = p.child.kill();
         let _: std::io::Result<ExitStatus> = p.child.wait();
         p.exited = true;
+        p.exited_k = Some(self.now_k);
         Some(Death {
             slot,
             process: p.name.clone(),
@@ -138,6 +199,7 @@ impl Children {
     pub fn try_reap(&mut self, slot: usize) {
         if let Some(p) = self.procs.get_mut(self.by_slot[slot]).filter(|p| !p.exited) {
             p.exited = matches!(p.child.try_wait(), Ok(Some(_)));
+            p.exited_k = p.exited.then_some(self.now_k);
         }
     }
 
@@ -171,11 +233,16 @@ impl Children {
         }
     }
 
-    /// (name, pid) of every child, in spawn order.
-    pub fn pids(&self) -> Vec<(String, u32)> {
+    /// Every child, in spawn order.
+    pub fn pids(&self) -> Vec<ChildInfo> {
         self.procs
             .iter()
-            .map(|p| (p.name.clone(), p.child.id()))
+            .map(|p| ChildInfo {
+                role: p.name.clone(),
+                pid: p.child.id(),
+                started_k: p.started_k,
+                exited_k: p.exited_k,
+            })
             .collect()
     }
 }
@@ -186,18 +253,18 @@ impl Drop for Children {
     }
 }
 
-fn child_command(bin: &Path, a: &ChildArgs<'_>) -> Proc {
+fn child_command(bin: &Path, a: &ChildArgs) -> Proc {
     let mut p = Proc::new(bin);
     p.arg("--run-id")
-        .arg(a.run_id)
+        .arg(&a.run_id)
         .arg("--fleet")
-        .arg(a.fleet_path)
+        .arg(&a.fleet_path)
         .arg("--step")
         .arg(a.step_s.to_string())
         .arg("--seed")
         .arg(a.seed.to_string())
         .arg("--faults")
-        .arg(a.faults_path)
+        .arg(&a.faults_path)
         .stdin(Stdio::null());
     if a.bare {
         p.arg("--bare");

@@ -24,7 +24,11 @@ use transport::{Pub, RunServices, Sub, Wake, WakeListener};
 use super::children::{Children, Death};
 use super::{HALT_DECEL_MPS2, NodeFailure};
 use crate::recording::writer::{Record, Recorder};
-use crate::world::{EventKind, PlantEvent, World};
+use crate::world::{EventKind, PlantEvent, Presence, World};
+
+/// How far ahead of its entry (s of sim time) a car's process is started, so that
+/// the lockstep seldom waits for it.
+const SPAWN_AHEAD_S: f64 = 1.0;
 
 /// How long the plant waits for a tick's done before it checks its children.
 const DONE_POLL: Duration = Duration::from_millis(100);
@@ -33,6 +37,9 @@ const DONE_POLL: Duration = Duration::from_millis(100);
 /// `OnRoad`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Trip {
+    /// It enters later: no process yet (or one started ahead of its entry, not
+    /// waited for), no sensing, nothing recorded.
+    Coming,
     OnRoad,
     /// Its sensing says the trip is over: it answers this tick, then its process
     /// exits.
@@ -67,12 +74,17 @@ impl SlotState {
 
     /// Its process is expected to say done with this tick.
     fn awaited(self) -> bool {
-        self.answerer == Answerer::Process && self.trip != Trip::Left
+        self.answerer == Answerer::Process && matches!(self.trip, Trip::OnRoad | Trip::Leaving)
     }
 
     /// Its process may exit by design (its trip ends).
     fn may_exit(self) -> bool {
-        self.trip != Trip::OnRoad
+        matches!(self.trip, Trip::Leaving | Trip::Left)
+    }
+
+    /// Its car is on the road this tick (sensed, recorded).
+    fn on_road(self) -> bool {
+        matches!(self.trip, Trip::OnRoad | Trip::Leaving)
     }
 }
 
@@ -231,6 +243,9 @@ pub struct Lockstep {
     /// the services it used (allocating) at their next use; the BSM services are used
     /// once a BSM period. Those ticks are per-event work, like a replan in the RSU.
     excused_until_k: u64,
+    /// The run's services (after the ports: dropped after them), kept for the
+    /// connections of cars entering during the run.
+    services: RunServices,
 }
 
 /// What the lockstep is made of.
@@ -249,8 +264,8 @@ pub struct LockstepParts {
 }
 
 impl Lockstep {
-    /// The lockstep over `parts.services` (which it keeps the ports of).
-    pub fn build(parts: LockstepParts) -> (Self, RunServices) {
+    /// The lockstep over `parts.services`, which it keeps.
+    pub fn build(parts: LockstepParts) -> Self {
         let LockstepParts {
             services,
             ports,
@@ -267,12 +282,18 @@ impl Lockstep {
         let mut by_id: Vec<(u32, usize)> = ids.iter().copied().zip(0..).collect();
         by_id.sort_unstable();
         let slots = ids.len() + services.size.rsus;
-        let lockstep = Self {
+        let mut states = vec![SlotState::START; slots];
+        for (state, car) in states.iter_mut().zip(&world.cars) {
+            if !car.on_road() {
+                state.trip = Trip::Coming;
+            }
+        }
+        Self {
             ports,
             world,
             recorder,
             children,
-            slots: vec![SlotState::START; slots],
+            slots: states,
             answered: vec![false; slots],
             ids,
             by_id,
@@ -283,8 +304,8 @@ impl Lockstep {
             bare,
             signal,
             excused_until_k: 0,
-        };
-        (lockstep, services)
+            services,
+        }
     }
 
     pub fn ports(&self) -> &PlantPorts {
@@ -297,7 +318,11 @@ impl Lockstep {
 
     /// Tick `k`, from sensing to the world's step.
     pub fn tick(&mut self, k: u64) -> Result<Flow> {
+        self.children.set_tick(k);
         if !self.bare {
+            if let Barrier::Aborted = self.admit_entering(k)? {
+                return Ok(Flow::NodeFailed);
+            }
             self.publish_sensing(k)?;
         }
         self.publish_tick(k)?;
@@ -317,10 +342,75 @@ impl Lockstep {
         Ok(Flow::Next)
     }
 
+    /// Cars entering during the run: each one's process starts `SPAWN_AHEAD_S` of sim
+    /// time before its entry. Before the tick its car may enter at the end of (the
+    /// world admits it where its spot is clear), the plant waits until the process
+    /// has every port (`RunServices::vehicle_connected`): what is sent in that tick,
+    /// the car hears on entering, whichever process ran first. From the tick its car
+    /// is on the road it is awaited like any other. Starting a process allocates:
+    /// per-event work.
+    fn admit_entering(&mut self, k: u64) -> Result<Barrier> {
+        let step_s = self.world.step_s;
+        for i in 0..self.ids.len() {
+            if self.slots[i].trip != Trip::Coming {
+                continue;
+            }
+            let car = &self.world.cars[i];
+            let (on_road, enter_s) = match car.presence {
+                Presence::Waiting { enter_s, .. } => (false, enter_s),
+                _ => (true, 0.0),
+            };
+            if !self.children.spawned(i) && enter_s <= k as f64 * step_s + SPAWN_AHEAD_S {
+                self.children.spawn_vehicle(i, self.ids[i])?;
+                self.excused_until_k = k + 2 * self.bsm_period + 2;
+            }
+            let may_enter_now = on_road || crate::world::entry_tick(enter_s, step_s) <= k + 1;
+            if may_enter_now
+                && !self.children.connected(i)
+                && let Barrier::Aborted = self.wait_connected(k, i)?
+            {
+                return Ok(Barrier::Aborted);
+            }
+            if on_road {
+                self.slots[i].trip = Trip::OnRoad;
+                self.excused_until_k = k + 2 * self.bsm_period + 2;
+            }
+        }
+        Ok(Barrier::Answered)
+    }
+
+    /// Wait until the process of slot `i` has every port; a death (or a hang past the
+    /// answer timeout) is a node failure.
+    fn wait_connected(&mut self, k: u64, i: usize) -> Result<Barrier> {
+        let waited = Instant::now();
+        while !self.services.vehicle_connected(i) {
+            let mut remaining = 0;
+            let deaths = self.children.newly_dead();
+            if self.node_failures(k, deaths, &mut remaining) {
+                return Ok(Barrier::Aborted);
+            }
+            // It died, and the plant drives the car (`--on-node-failure continue`).
+            if self.slots[i].answerer == Answerer::Plant {
+                break;
+            }
+            if waited.elapsed() > self.answer_timeout {
+                let why = format!("no ports {:?} after its start", self.answer_timeout);
+                let hung: Vec<Death> = self.children.kill_hung(i, &why).into_iter().collect();
+                if self.node_failures(k, hung, &mut remaining) {
+                    return Ok(Barrier::Aborted);
+                }
+                break;
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        self.children.mark_connected(i);
+        Ok(Barrier::Answered)
+    }
+
     /// Every car still in the scenario gets its sensing for tick `k`.
     fn publish_sensing(&mut self, k: u64) -> Result<()> {
         for (i, p) in self.ports.sensed.iter().enumerate() {
-            if self.slots[i].trip == Trip::Left {
+            if !self.slots[i].on_road() {
                 continue;
             }
             let s = self.world.sensed(i, k);
@@ -465,8 +555,9 @@ impl Lockstep {
         for i in 0..n {
             let s = self.slots[i];
             // A car that left keeps its last command (the world moves it no more); one
-            // leaving now may have exited before sending its last.
-            if s.may_exit() {
+            // leaving now may have exited before sending its last; one to come has
+            // none.
+            if s.may_exit() || s.trip == Trip::Coming {
                 self.buf.cmd_in[i] = true;
             }
             // A dead car's actuators: the plant holds its brakes, in its lane.
@@ -565,7 +656,7 @@ impl Lockstep {
     /// Hand the tick's messages to the recorder, cars in slot order.
     fn record(&mut self, k: u64) {
         let (buf, rec) = (&self.buf, &mut self.recorder);
-        let in_scenario = |i: &usize| self.slots[*i].trip != Trip::Left;
+        let in_scenario = |i: &usize| self.slots[*i].on_road();
         for (i, s) in buf
             .sensed
             .iter()
@@ -617,7 +708,7 @@ impl Lockstep {
     fn mode_changes(&mut self, k: u64) {
         let buf = &mut self.buf;
         for (i, c) in buf.cmds.iter().enumerate() {
-            if self.slots[i].trip == Trip::Left {
+            if !self.slots[i].on_road() {
                 continue;
             }
             let (Some(to), Some(reason)) = (Mode::from_u8(c.mode), ModeReason::from_u8(c.reason))

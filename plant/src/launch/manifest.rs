@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
+use super::children::ChildInfo;
 use crate::recording::writer::RecorderLag;
 
 /// How fast the lockstep loop ran (wall clock: for the manifest, never the recording).
@@ -16,19 +17,28 @@ pub struct LoopSpeed {
 }
 
 /// Write `<recording>.run.json` and return its path.
+/// Each child's `started_s` and `exited_s` are sim times: the tick it was started in
+/// (0 before the first), and the tick the plant saw it exited in (null: still running
+/// at the stop tick). A car that enters during the run starts its process then; one
+/// whose trip ends exits.
 pub fn write_manifest(
     recording: &Path,
     run_id: &str,
-    pids: &[(String, u32)],
+    children: &[ChildInfo],
     speed: &LoopSpeed,
     lag: &RecorderLag,
 ) -> Result<PathBuf> {
     let path = crate::recording::writer::manifest_path(recording);
     let mut procs = vec![serde_json::json!({"role": "plant", "pid": std::process::id()})];
-    procs.extend(
-        pids.iter()
-            .map(|(role, pid)| serde_json::json!({"role": role, "pid": pid})),
-    );
+    let sim_s = |k: u64| k as f64 * speed.sim_s / (speed.ticks.max(1) as f64);
+    procs.extend(children.iter().map(|c| {
+        serde_json::json!({
+            "role": c.role,
+            "pid": c.pid,
+            "started_s": sim_s(c.started_k),
+            "exited_s": c.exited_k.map(sim_s),
+        })
+    }));
     let body = serde_json::json!({
         "run_id": run_id,
         "recorded_at_utc": humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),

@@ -116,6 +116,9 @@ struct RunDomain {
 /// Run one scenario to its end: start-up, the lockstep loop, the stop.
 pub fn run(opts: RunOptions) -> Result<RunResult> {
     children::check_binaries()?;
+    // What the run runs, and its recording keeps: every flow's cars for this seed.
+    let fleet = opts.fleet.clone().released(opts.seed);
+    let opts = RunOptions { fleet, ..opts };
     remove_stale_runs();
     // Signals: the first SIGINT/SIGTERM asks for a clean stop.
     let signal = Arc::new(AtomicUsize::new(0));
@@ -137,19 +140,22 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     let services = RunServices::build(&node, Role::Creator, size, &ids)?;
     let ports = PlantPorts::open(&services)?;
     let child_args = ChildArgs {
-        run_id: &d.run_id,
-        fleet_path: &d.fleet_path,
-        faults_path: &d.faults_path,
+        run_id: d.run_id.clone(),
+        fleet_path: d.fleet_path.clone(),
+        faults_path: d.faults_path.clone(),
         step_s: opts.step_s,
         seed: opts.seed,
         policy: opts.policy,
         bare: opts.bare,
     };
-    let mut children = Children::spawn(&child_args, &ids, &rsu_ids)?;
+    // Cars entering later start their processes as they come.
+    let present: Vec<bool> = opts.fleet.cars.iter().map(|c| c.enter_s == 0.0).collect();
+    let mut children = Children::spawn(child_args, &ids, |i| present[i], &rsu_ids)?;
     let startup = manifest::startup_spinner(opts.show_progress, ids.len() + rsu_ids.len());
     services
         .wait_until_connected(
             Duration::from_secs_f64(opts.startup_timeout_s),
+            &present,
             |connected, wanted| {
                 if let Some(s) = &startup {
                     s.set_message(format!("{connected} of {wanted} ports connected"));
@@ -182,7 +188,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
             },
         )?
     };
-    let (lockstep, _services) = Lockstep::build(LockstepParts {
+    let lockstep = Lockstep::build(LockstepParts {
         services,
         ports,
         world: World::new(&opts.fleet, opts.step_s),
@@ -247,10 +253,23 @@ fn make_domain(opts: &RunOptions) -> Result<RunDomain> {
     Ok(d)
 }
 
+/// How long the run may go on: `--duration`, or else `--max-sim-s` from the last
+/// car's entry.
+fn limit_s(opts: &RunOptions) -> f64 {
+    let last_entry_s = opts
+        .fleet
+        .cars
+        .iter()
+        .map(|c| c.enter_s)
+        .fold(0.0, f64::max);
+    opts.duration_s.unwrap_or(opts.max_sim_s + last_entry_s)
+}
+
 /// The lockstep loop to the end of the run, then the stop.
 fn run_loop(opts: &RunOptions, run_id: &str, mut ls: Lockstep) -> Result<RunResult> {
     let step_s = opts.step_s;
-    let max_k = (opts.duration_s.unwrap_or(opts.max_sim_s) / step_s).round() as u64;
+    let limit_s = limit_s(opts);
+    let max_k = (limit_s / step_s).round() as u64;
     let cars = opts.fleet.cars.len();
     let progress = progress_bar(opts.show_progress, opts.duration_s.map(|_| max_k));
     let mut ending = Ending::Complete;
@@ -292,7 +311,7 @@ fn run_loop(opts: &RunOptions, run_id: &str, mut ls: Lockstep) -> Result<RunResu
         // The progress line is formatted once per 100 ticks (it allocates its text),
         // and only when shown.
         if let Some(pb) = progress.as_ref().filter(|_| k.is_multiple_of(100)) {
-            let done = ls.world.cars.iter().filter(|c| c.finished).count();
+            let done = ls.world.cars.iter().filter(|c| c.finished()).count();
             let sim_s = k as f64 * step_s;
             let rate = sim_s / loop_started.elapsed().as_secs_f64().max(1e-9);
             pb.set_position(k);
@@ -310,7 +329,7 @@ fn run_loop(opts: &RunOptions, run_id: &str, mut ls: Lockstep) -> Result<RunResu
         if !unfinished.is_empty() {
             ending = Ending::Unfinished {
                 cars: unfinished.len() as u32,
-                limit_ms: (opts.max_sim_s * 1000.0).round() as u64,
+                limit_ms: (limit_s * 1000.0).round() as u64,
             };
         }
         for e in unfinished {
@@ -324,7 +343,11 @@ fn run_loop(opts: &RunOptions, run_id: &str, mut ls: Lockstep) -> Result<RunResu
 
     // Read before the stop tick: after it the vehicle may be gone already.
     let pids = ls.children.pids();
-    let vehicle_peak_rss_kb = pids.get(1).and_then(|(_, pid)| peak_rss_kb(*pid));
+    // A vehicle's process still running (the first one listed: present from the start).
+    let vehicle_peak_rss_kb = pids
+        .iter()
+        .find(|c| c.role.starts_with("vehicle") && c.exited_k.is_none())
+        .and_then(|c| peak_rss_kb(c.pid));
     ls.ports().send_stop(k, step_s);
     ls.children.reap(Duration::from_secs(2));
 

@@ -79,9 +79,6 @@ impl Scenario {
             ),
             None => Self::paper(),
         };
-        if let Some(p) = fleet {
-            check_runnable(&s.fleet, &p.display().to_string())?;
-        }
         if let Some(p) = faults {
             let plan = FaultPlan::from_file(p)?;
             let ids: Vec<u32> = s.fleet.cars.iter().map(|c| c.id).collect();
@@ -115,31 +112,6 @@ pub fn check_fresh(paths: &[PathBuf], force: bool) -> Result<(), BadArgument> {
         ))),
         _ => Ok(()),
     }
-}
-
-/// What of a valid fleet file this plant cannot run yet: arterials land in steps
-/// (issue 15); an arterial of `[[car]]`s runs, cars released by flows not yet. The format comes first, so that files can be written and checked
-/// now; a run of what the launcher cannot do yet is refused as bad input rather than
-/// run as something else.
-pub fn check_runnable(fleet: &Fleet, file: &str) -> Result<(), InputError> {
-    let refuse = |key: &str, what: String| InputError {
-        file: file.to_string(),
-        line: None,
-        column: None,
-        key: Some(key.to_string()),
-        message: format!(
-            "{what}: this plant runs every car present at t = 0 (cars entering during \
-             the run are coming in the next step of arterials)"
-        ),
-    };
-    if !fleet.flows.is_empty() {
-        let n = fleet.flows.len();
-        return Err(refuse(
-            "flow",
-            format!("{n} flow(s) releasing cars during the run"),
-        ));
-    }
-    Ok(())
 }
 
 /// Whether a recording can be written at `out`, checked before anything starts: not a

@@ -33,10 +33,47 @@ pub struct CarTruth {
     /// Index of the next intersection whose stop line the car has to cross
     /// (`intersections.len()` once past the last).
     pub next: usize,
-    pub finished: bool,
+    pub presence: Presence,
     /// Ticks in a row the car has been past a line, in its box, below
     /// `STALL_SPEED_MPS`.
     slow_past_line_ticks: u64,
+}
+
+/// Whether a car is on the road.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Presence {
+    /// Not yet: it enters at `enter_s`, or later once its entry spot is clear
+    /// (`delayed` once it was due and was not).
+    Waiting {
+        enter_s: f64,
+        delayed: bool,
+    },
+    OnRoad,
+    /// Its trip is over; it has left.
+    Finished,
+}
+
+/// An entering car needs this much time gap (s) to the car ahead in its lane, beyond
+/// d_safe and the stopping distance it needs more than that car (`entry_gap_m`), at
+/// its entry speed (the cooperative headway): a car does not enter into a queue that
+/// reaches the road's start, it waits (as SUMO's insertion does).
+pub const ENTRY_GAP_S: f64 = 1.0;
+
+/// The first tick at or after entry time `enter_s`: a car enters on a tick.
+pub fn entry_tick(enter_s: f64, step_s: f64) -> u64 {
+    (enter_s / step_s - 1e-9).ceil().max(0.0) as u64
+}
+
+/// The gap (m) car `c` needs to enter behind car `ahead`: d_safe, `ENTRY_GAP_S` at its
+/// speed, and what it needs more than `ahead` to stop if both braked fully now. (With
+/// the time gap alone a car entering at 12 m/s behind one at 4.7 m/s braking for a
+/// queue could not stop behind it.)
+fn entry_gap_m(c: &CarTruth, ahead: &CarTruth) -> f64 {
+    let d = c.params.d_max_mps2;
+    let stop_m = |v: f64| v * v / (2.0 * d);
+    c.params.d_safe_m
+        + c.speed_mps * ENTRY_GAP_S
+        + (stop_m(c.speed_mps) - stop_m(ahead.speed_mps)).max(0.0)
 }
 
 impl CarTruth {
@@ -44,8 +81,16 @@ impl CarTruth {
         self.x_front_m - self.params.length_m()
     }
 
+    pub fn on_road(&self) -> bool {
+        self.presence == Presence::OnRoad
+    }
+
+    pub fn finished(&self) -> bool {
+        self.presence == Presence::Finished
+    }
+
     fn occupies(&self, lane: usize) -> bool {
-        !self.finished
+        self.on_road()
             && (self.lane == lane || (self.lane_change_left_s > 0.0 && self.from_lane == lane))
     }
 
@@ -60,6 +105,11 @@ impl CarTruth {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum EventKind {
+    /// A car of a later entry came onto the road, `delay_s` after the tick of its
+    /// entry time (more than 0 when its entry spot was not clear before).
+    Entered {
+        delay_s: f64,
+    },
     /// Front bumper crossed the stop line of `intersection` (its J2735 id) at `t_s`
     /// (interpolated inside the step).
     Crossing {
@@ -126,6 +176,7 @@ impl EventKind {
     /// The `kind` tag it is recorded with.
     pub fn name(&self) -> &'static str {
         match self {
+            EventKind::Entered { .. } => "entered",
             EventKind::Crossing { .. } => "crossing",
             EventKind::RedLightViolation { .. } => "red_light_violation",
             EventKind::Collision { .. } => "collision",
@@ -199,7 +250,14 @@ impl World {
                     delay_head: 0,
                     next: fleet.intersection_ahead(x_front_m).unwrap_or(n_lines),
                     slow_past_line_ticks: 0,
-                    finished: false,
+                    presence: if c.enter_s > 0.0 {
+                        Presence::Waiting {
+                            enter_s: c.enter_s,
+                            delayed: false,
+                        }
+                    } else {
+                        Presence::OnRoad
+                    },
                 }
             })
             .collect();
@@ -235,14 +293,14 @@ impl World {
     }
 
     pub fn all_finished(&self) -> bool {
-        self.cars.iter().all(|c| c.finished)
+        self.cars.iter().all(CarTruth::finished)
     }
 
     /// A `trip_unfinished` event for every car still on its trip at tick `k`.
     pub fn unfinished_trips(&self, k: u64) -> Vec<PlantEvent> {
         self.cars
             .iter()
-            .filter(|c| !c.finished)
+            .filter(|c| !c.finished())
             .map(|c| PlantEvent {
                 k,
                 car: c.id,
@@ -281,7 +339,7 @@ impl World {
         let c = &self.cars[i];
         let mut lead: Option<(f64, f64, f64)> = None;
         for (j, o) in self.cars.iter().enumerate() {
-            if j == i || o.finished || c.finished {
+            if j == i || !o.on_road() || !c.on_road() {
                 continue;
             }
             let shares = o.occupies(c.lane) || (c.changing_lane() && o.occupies(c.from_lane));
@@ -297,7 +355,7 @@ impl World {
         for o in self
             .cars
             .iter()
-            .filter(|o| !o.finished && !c.finished && o.id != c.id)
+            .filter(|o| o.on_road() && c.on_road() && o.id != c.id)
         {
             let beside =
                 o.x_front_m > c.rear_m() - BLIND_SPOT_M && o.rear_m() < c.x_front_m + BLIND_SPOT_M;
@@ -317,7 +375,7 @@ impl World {
             id: c.id,
             lane: c.lane as u8,
             changing_lane: c.changing_lane() as u8,
-            finished: c.finished as u8,
+            finished: c.finished() as u8,
             has_lead: lead.is_some() as u8,
             blind_spot,
             signal_seen: self.signal_seen(c, k),
@@ -338,7 +396,7 @@ impl World {
             return 0;
         };
         let d_m = line.stop_line_m - c.x_front_m;
-        if c.finished || d_m <= 0.0 || d_m > shared::msg::SIGNAL_CAMERA_RANGE_M {
+        if !c.on_road() || d_m <= 0.0 || d_m > shared::msg::SIGNAL_CAMERA_RANGE_M {
             return 0;
         }
         line.signal.state_at(k as f64 * self.step_s).code()
@@ -353,7 +411,7 @@ impl World {
             let lane_change_s = self.lane_change_s;
             let lanes = self.lanes;
             let c = &mut self.cars[i];
-            if c.finished {
+            if !c.on_road() {
                 continue;
             }
             // Actuator delay: the command of tick k acts from tick k + delay.
@@ -439,7 +497,47 @@ impl World {
                 events,
             );
         }
+        self.admit_entries(k, events);
         self.check_collisions(k, events);
+    }
+
+    /// Cars whose entry time has come by tick `k + 1` enter, each where its entry
+    /// spot in its lane is clear (`ENTRY_GAP_S`); the others wait, and enter later.
+    fn admit_entries(&mut self, k: u64, events: &mut Vec<PlantEvent>) {
+        let dt = self.step_s;
+        let now_s = (k + 1) as f64 * dt;
+        for i in 0..self.cars.len() {
+            let Presence::Waiting { enter_s, delayed } = self.cars[i].presence else {
+                continue;
+            };
+            let due_s = entry_tick(enter_s, dt) as f64 * dt;
+            if due_s > now_s + 1e-9 {
+                continue;
+            }
+            let c = &self.cars[i];
+            let len = c.params.length_m();
+            let clear = self.cars.iter().all(|o| {
+                !o.occupies(c.lane)
+                    || o.rear_m() >= c.x_front_m + entry_gap_m(c, o)
+                    || o.x_front_m <= c.x_front_m - len - o.params.d_safe_m
+            });
+            let c = &mut self.cars[i];
+            if clear {
+                c.presence = Presence::OnRoad;
+                events.push(PlantEvent {
+                    k,
+                    car: c.id,
+                    kind: EventKind::Entered {
+                        delay_s: (now_s - due_s).max(0.0),
+                    },
+                });
+            } else if !delayed {
+                c.presence = Presence::Waiting {
+                    enter_s,
+                    delayed: true,
+                };
+            }
+        }
     }
 
     fn check_collisions(&mut self, k: u64, events: &mut Vec<PlantEvent>) {
@@ -546,7 +644,7 @@ fn judge_past_line(
         c.slow_past_line_ticks = 0;
     }
     if c.next == lines && past_line_m >= exit_m {
-        c.finished = true;
+        c.presence = Presence::Finished;
         events.push(PlantEvent {
             k,
             car: c.id,
@@ -573,127 +671,4 @@ fn crossing_offset_s(dist_m: f64, v: f64, a: f64, dt: f64) -> f64 {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn cmds(world: &World, accel: f64) -> Vec<Command> {
-        world
-            .cars
-            .iter()
-            .map(|c| Command {
-                id: c.id,
-                target_lane: c.lane as u8,
-                accel_mps2: accel,
-                ..Command::default()
-            })
-            .collect()
-    }
-
-    #[test]
-    fn cruising_car_crosses_at_distance_over_speed() {
-        let fleet = Fleet::paper();
-        let mut w = World::new(&fleet, 0.01);
-        let mut ev = Vec::new();
-        let c = cmds(&w, 0.0);
-        for k in 0..3000 {
-            w.step(k, &c, &mut ev);
-        }
-        // Car 1: 300 m at 13.41 m/s -> 22.37 s, in red: a violation.
-        let cross = ev
-            .iter()
-            .find_map(|e| match e.kind {
-                EventKind::Crossing { t_s, .. } if e.car == 1 => Some(t_s),
-                _ => None,
-            })
-            .expect("car 1 crosses");
-        assert!((cross - 300.0 / 13.41).abs() < 1e-6, "{cross}");
-        assert!(
-            ev.iter()
-                .any(|e| e.car == 1 && matches!(e.kind, EventKind::RedLightViolation { .. }))
-        );
-    }
-
-    #[test]
-    fn actuator_delay_and_bounds_hold() {
-        let fleet = Fleet::paper();
-        let mut w = World::new(&fleet, 0.01);
-        let mut ev = Vec::new();
-        let c = cmds(&w, 10.0);
-        let delay = (fleet.defaults.actuator_delay_s / 0.01).round() as u64;
-        for k in 0..delay {
-            w.step(k, &c, &mut ev);
-            assert_eq!(w.cars[0].accel_mps2, 0.0, "delayed at tick {k}");
-        }
-        let mut last = 0.0;
-        for k in delay..delay + 500 {
-            w.step(k, &c, &mut ev);
-            let a = w.cars[0].accel_mps2;
-            assert!(a <= fleet.defaults.a_max_mps2 + 1e-9);
-            assert!((a - last) <= fleet.defaults.jerk_max_mps3 * 0.01 + 1e-9);
-            last = a;
-        }
-    }
-
-    #[test]
-    fn rear_end_contact_is_one_collision() {
-        let mut fleet = Fleet::paper();
-        fleet.cars.truncate(2);
-        fleet.cars[0].lane = 0;
-        fleet.cars[1].lane = 0;
-        fleet.cars[0].distance_m = 100.0;
-        fleet.cars[0].speed_mps = 0.0;
-        fleet.cars[1].distance_m = 120.0;
-        fleet.cars[1].speed_mps = 15.0;
-        let mut w = World::new(&fleet, 0.01);
-        let mut ev = Vec::new();
-        let mut c = cmds(&w, 0.0);
-        c[0].accel_mps2 = -1.0;
-        // The gap of 15 m closes at 15 m/s: contact after 1 s.
-        for k in 0..101 {
-            w.step(k, &c, &mut ev);
-        }
-        let s = w.sensed(1, 101);
-        assert_eq!(s.has_lead, 1);
-        assert!(s.gap_m < 0.0, "radar sees the overlap: {}", s.gap_m);
-        // The cars stay in contact (the rear one drives through): still one collision.
-        for k in 101..400 {
-            w.step(k, &c, &mut ev);
-        }
-        let n = ev
-            .iter()
-            .filter(|e| matches!(e.kind, EventKind::Collision { .. }))
-            .count();
-        assert_eq!(n, 1, "{ev:?}");
-    }
-
-    #[test]
-    fn lane_change_keeps_speed_and_occupies_both_lanes() {
-        let mut fleet = Fleet::paper();
-        fleet.cars.truncate(2);
-        fleet.cars[0].lane = 0;
-        fleet.cars[0].distance_m = 200.0;
-        fleet.cars[1].lane = 1;
-        fleet.cars[1].distance_m = 230.0;
-        let mut w = World::new(&fleet, 0.01);
-        let mut ev = Vec::new();
-        let mut c = cmds(&w, 1.0);
-        c[0].target_lane = 1;
-        let v0 = w.cars[0].speed_mps;
-        w.step(0, &c, &mut ev);
-        assert!(w.cars[0].changing_lane());
-        for k in 1..100 {
-            w.step(k, &c, &mut ev);
-        }
-        assert_eq!(w.cars[0].speed_mps, v0);
-        // Car 1 (lane b, behind) sees car 0 while it moves into lane b.
-        assert_eq!(w.sensed(1, 100).has_lead, 1);
-        for k in 100..400 {
-            w.step(k, &c, &mut ev);
-        }
-        assert!(!w.cars[0].changing_lane());
-        assert!(
-            ev.iter()
-                .any(|e| matches!(e.kind, EventKind::LaneChangeDone { lane: 1 }))
-        );
-    }
-}
+mod tests;

@@ -282,14 +282,17 @@ impl RunServices {
     /// exist yet). `alive` is polled with the ports connected so far (and of how
     /// many), so a child that died during start-up ends the wait and a caller can
     /// show progress.
+    /// `present[i]`: whether vehicle `vehicle_ids[i]` is on the road from the start
+    /// (the others' processes start when they enter: `vehicle_connected`).
     pub fn wait_until_connected(
         &self,
         timeout: Duration,
+        present: &[bool],
         mut alive: impl FnMut(usize, usize) -> Result<(), String>,
     ) -> Result<(), TransportError> {
         let started = Instant::now();
         loop {
-            let ports = self.ports();
+            let ports = self.ports(present);
             if ports.missing.is_empty() {
                 return Ok(());
             }
@@ -308,9 +311,15 @@ impl RunServices {
         }
     }
 
-    fn ports(&self) -> PortCount {
-        let n = self.size.vehicles;
-        let kids = self.size.children();
+    /// Whether the process of vehicle `vehicle_ids[i]`, started during the run, has
+    /// every port: it opens its `sensed` subscriber last.
+    pub fn vehicle_connected(&self, i: usize) -> bool {
+        self.sensed[i].dynamic_config().number_of_subscribers() >= 1
+    }
+
+    fn ports(&self, present: &[bool]) -> PortCount {
+        let n = present.iter().filter(|p| **p).count();
+        let kids = n + self.size.rsus;
         let mut count = PortCount::default();
         let mut need = |what: &str, have: usize, want: usize| {
             count.connected += have.min(want);
@@ -391,7 +400,8 @@ impl RunServices {
             self.cmd.dynamic_config().number_of_publishers(),
             n,
         );
-        for (id, s) in self.vehicle_ids.iter().zip(&self.sensed) {
+        let now = self.vehicle_ids.iter().zip(&self.sensed).zip(present);
+        for ((id, s), _) in now.filter(|(_, p)| **p) {
             need(
                 &format!("sensed/{id} subscribers"),
                 s.dynamic_config().number_of_subscribers(),

@@ -356,3 +356,42 @@ fn a_release_held_back_may_enter_after_the_window() {
         assert!(r.t_s >= r.wanted_s, "{r:?}");
     }
 }
+
+/// A run runs its flows as cars entering at their release times: the same cars,
+/// written back and read again as `[[car]]`s with `enter_s`, and no flow.
+#[test]
+fn a_released_fleet_is_its_flows_as_cars_entering_later() {
+    let fleet = arterial();
+    let releases = fleet.releases(7);
+    let released = fleet.clone().released(7);
+    assert!(released.flows.is_empty());
+    assert_eq!(released.cars.len(), releases.len());
+    for (c, r) in released.cars.iter().zip(&releases) {
+        assert_eq!((c.id, c.lane, c.enter_s), (r.id, r.lane, r.t_s));
+        assert_eq!((c.speed_mps, c.distance_m), (r.speed_mps, r.distance_m));
+    }
+    assert!(released.cars.iter().any(|c| c.enter_s > 0.0));
+    let text = toml::to_string(&released).unwrap();
+    let back = Fleet::from_toml_str(&text, "released.toml").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(back.cars, released.cars);
+    // A fleet without flows is run as it is.
+    assert_eq!(Fleet::paper().released(7), Fleet::paper());
+}
+
+#[test]
+fn enter_s_is_a_time_at_or_after_the_start() {
+    let no_flow = &ARTERIAL[..ARTERIAL.find("[[flow]]").unwrap()];
+    let car = |enter: &str| {
+        format!(
+            "{no_flow}[[car]]\nid = 1\nlane = \"a\"\nspeed_mps = 10.0\ndistance_m = 200.0\n\
+             {enter}\n[[car]]\nid = 2\nlane = \"a\"\nspeed_mps = 10.0\ndistance_m = 200.0\n"
+        )
+    };
+    let e = error_of(&car("enter_s = -1.0"));
+    assert_eq!(e.key.as_deref(), Some("car[0].enter_s"), "{e}");
+    // Two cars at one spot overlap at the start, not when one enters later.
+    let e = error_of(&car(""));
+    assert_eq!(e.key.as_deref(), Some("car[1].distance_m"), "{e}");
+    let f = Fleet::from_toml_str(&car("enter_s = 30.0"), FILE).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(f.cars[0].enter_s, 30.0);
+}
