@@ -280,8 +280,15 @@ impl Obu {
             self.listen_before_entry(k)?;
             return Ok(Answer::NotYet);
         };
-        self.entered = true;
         self.read_air(k)?;
+        if !self.entered {
+            self.entered = true;
+            // What was sent before the tick before our entry is not on the air for
+            // us, whichever waiting ticks our process got to read it in.
+            if let Some(before) = k.checked_sub(1) {
+                self.drop_due_by(before);
+            }
+        }
         self.decide(k, sensed.x_front_m - self.params.antenna_to_front_m)?;
         self.deliver(k);
         self.follow_route(sensed.x_front_m);
@@ -314,16 +321,22 @@ impl Obu {
 
     /// Before its entry the car hears nothing, but keeps its queues drained: what was
     /// sent from the tick before it enters on is on the air for it then, and what was
-    /// sent earlier is dropped at the tick it would have been decided in, so that
-    /// when it enters does not depend on how far behind its process ran.
+    /// sent earlier is dropped (here, and again on entering, for a process that
+    /// started late and never saw the waiting ticks: it decided BSMs 10 ticks old in
+    /// one run and not in another).
     fn listen_before_entry(&mut self, k: u64) -> Result<()> {
         self.read_air(k)?;
+        self.drop_due_by(k);
+        Ok(())
+    }
+
+    /// Drop, unheard, every message on the air due by tick `k`.
+    fn drop_due_by(&mut self, k: u64) {
         let on_air = &mut self.on_air;
         on_air.bsm.release_due(k, |_| {});
         on_air.spat.release_due(k, |_| {});
         on_air.map.release_due(k, |_| {});
         on_air.plan.release_due(k, |_| {});
-        Ok(())
     }
 
     /// On an arterial: once the car's front has passed the stop line ahead, the next
