@@ -91,36 +91,35 @@ impl Inbox {
         (self.spat, self.map, self.plan) = (h.spat, h.map, h.plan);
     }
 
-    /// Where a message of intersection `id` goes: the current one (`None`), one
-    /// further on the route (`Some(index)`), or nowhere (one already passed, or not
-    /// on the route: `Some(usize::MAX)`).
-    fn slot_of(&self, id: u32) -> Option<usize> {
+    /// Where a message of intersection `id` goes: the current one's field
+    /// (`current`), the field of one further on the route (`later`), or nowhere (one
+    /// already passed, or not on the route).
+    fn place<T>(
+        &mut self,
+        id: u32,
+        current: fn(&mut Self) -> &mut Option<T>,
+        later: fn(&mut Heard) -> &mut Option<T>,
+    ) -> Option<&mut Option<T>> {
         if self.route.is_empty() || self.route[self.current].id == id {
-            return None;
+            return Some(current(self));
         }
-        let later = self.route[self.current..].iter().position(|h| h.id == id);
-        Some(later.map_or(usize::MAX, |i| self.current + i))
+        let at = self.current;
+        self.route[at..].iter_mut().find(|h| h.id == id).map(later)
     }
 
     pub fn put_spat(&mut self, s: Spat) {
-        let newer = |old: &Option<Spat>| old.is_none_or(|o| s.msg_cnt > o.msg_cnt);
-        match self.slot_of(s.intersection_id) {
-            None if newer(&self.spat) => self.spat = Some(s),
-            Some(i) if i < self.route.len() && newer(&self.route[i].spat) => {
-                self.route[i].spat = Some(s)
-            }
-            _ => {}
+        if let Some(slot) = self.place(s.intersection_id, |i| &mut i.spat, |h| &mut h.spat)
+            && slot.is_none_or(|o| s.msg_cnt > o.msg_cnt)
+        {
+            *slot = Some(s);
         }
     }
 
     pub fn put_map(&mut self, m: Map) {
-        let newer = |old: &Option<Map>| old.is_none_or(|o| m.msg_cnt > o.msg_cnt);
-        match self.slot_of(m.intersection_id) {
-            None if newer(&self.map) => self.map = Some(m),
-            Some(i) if i < self.route.len() && newer(&self.route[i].map) => {
-                self.route[i].map = Some(m)
-            }
-            _ => {}
+        if let Some(slot) = self.place(m.intersection_id, |i| &mut i.map, |h| &mut h.map)
+            && slot.is_none_or(|o| m.msg_cnt > o.msg_cnt)
+        {
+            *slot = Some(m);
         }
     }
 
@@ -139,13 +138,10 @@ impl Inbox {
         if e.id != me {
             return;
         }
-        let newer = |old: &Option<PlanEntry>| old.is_none_or(|o| e.plan_id >= o.plan_id);
-        match self.slot_of(e.intersection_id) {
-            None if newer(&self.plan) => self.plan = Some(e),
-            Some(i) if i < self.route.len() && newer(&self.route[i].plan) => {
-                self.route[i].plan = Some(e)
-            }
-            _ => {}
+        if let Some(slot) = self.place(e.intersection_id, |i| &mut i.plan, |h| &mut h.plan)
+            && slot.is_none_or(|o| e.plan_id >= o.plan_id)
+        {
+            *slot = Some(e);
         }
     }
 

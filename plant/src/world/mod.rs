@@ -69,8 +69,7 @@ pub fn entry_tick(enter_s: f64, step_s: f64) -> u64 {
 /// the time gap alone a car entering at 12 m/s behind one at 4.7 m/s braking for a
 /// queue could not stop behind it.)
 fn entry_gap_m(c: &CarTruth, ahead: &CarTruth) -> f64 {
-    let d = c.params.d_max_mps2;
-    let stop_m = |v: f64| v * v / (2.0 * d);
+    let stop_m = |v: f64| shared::arrival::stopping_distance_m(v, c.params.d_max_mps2);
     c.params.d_safe_m
         + c.speed_mps * ENTRY_GAP_S
         + (stop_m(c.speed_mps) - stop_m(ahead.speed_mps)).max(0.0)
