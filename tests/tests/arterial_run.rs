@@ -101,6 +101,95 @@ fn assert_corridor_safe(m: &Value, r: &Referee, what: &str) {
     }
 }
 
+/// The corridor metrics say what the referee's events say: every car crossed both
+/// lines at the times of its crossing events, each intersection's cars per green add
+/// up to the cars that crossed it, and a finished trip's travel time is its exit
+/// minus its entry, never shorter than its length at the speed limit.
+fn assert_corridor_metrics_agree(m: &Value, r: &Referee, what: &str) {
+    let cars = m["vehicles"].as_array().unwrap();
+    let corridor = &m["corridor"];
+    for (i, x) in corridor["intersections"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .enumerate()
+    {
+        let id = x["id"].as_u64().unwrap();
+        assert_eq!(id, i as u64 + 1, "{what}");
+        let crossed = r.crossings.keys().filter(|(_, at)| *at == id).count() as u64;
+        assert_eq!(x["crossed"].as_u64().unwrap(), crossed, "{what}: {x}");
+        let per_green: u64 = x["per_green"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|g| g["cars"].as_u64().unwrap())
+            .sum();
+        assert_eq!(per_green, crossed, "{what}: {x}");
+    }
+    for v in cars {
+        let id = v["id"].as_u64().unwrap();
+        let trip = &v["trip"];
+        let crossings: Vec<(u64, f64)> = trip["crossings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| {
+                (
+                    c["intersection"].as_u64().unwrap(),
+                    c["t_s"].as_f64().unwrap(),
+                )
+            })
+            .collect();
+        let by_referee: Vec<(u64, f64)> = [FIRST, SECOND]
+            .iter()
+            .map(|&at| (at, r.crossings[&(id, at)].0))
+            .collect();
+        assert_eq!(crossings, by_referee, "{what}: car {id}");
+        let (entered, exit) = (
+            trip["entered_s"].as_f64().unwrap(),
+            trip["exit_s"].as_f64().unwrap(),
+        );
+        let travel = trip["travel_time_s"].as_f64().unwrap();
+        assert!(
+            (travel - (exit - entered)).abs() < 1e-9,
+            "{what}: car {id} {trip}"
+        );
+        assert!(
+            trip["delay_s"].as_f64().unwrap() > -0.5,
+            "{what}: car {id} {trip}"
+        );
+    }
+    assert_eq!(
+        corridor["totals"]["finished"].as_u64().unwrap() as usize,
+        cars.len(),
+        "{what}"
+    );
+}
+
+/// The longest queue before `line_m` in `lane` at `t_s`, recomputed from the cars'
+/// sensing: standing cars (below 0.1 m/s) with their front before the line and after
+/// `from_m`, the queue reaching the rear (5 m behind the front) of the last one.
+fn queue_at(file: &Path, t_s: f64, from_m: f64, line_m: f64, lane: u64) -> (f64, u64) {
+    let bytes = std::fs::read(file).unwrap();
+    let (mut longest, mut cars) = (0.0f64, 0);
+    for m in mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+    {
+        if !m.channel.topic.ends_with("/sensed") || (m.log_time as f64 / 1e9 - t_s).abs() > 1e-6 {
+            continue;
+        }
+        let v: Value = serde_json::from_slice(&m.data).unwrap();
+        let x = v["x_front_m"].as_f64().unwrap();
+        if v["lane"] == lane && v["speed_mps"].as_f64().unwrap() < 0.1 && from_m <= x && x < line_m
+        {
+            longest = longest.max(line_m - (x - 5.0));
+            cars += 1;
+        }
+    }
+    (longest, cars)
+}
+
 /// One plan entry: (sent tick, intersection, planned arrival, the green's start and
 /// end).
 type Entry = (u64, u64, f64, f64, f64);
@@ -138,6 +227,7 @@ fn a_two_signal_corridor_runs_both_policies_safely_and_the_second_rsu_plans_each
         let m = run(policy, &out);
         let r = referee(&out);
         assert_corridor_safe(&m, &r, policy);
+        assert_corridor_metrics_agree(&m, &r, policy);
         // One RSU process per intersection.
         let roles: Vec<String> = manifest(&out)["processes"]
             .as_array()
@@ -198,6 +288,33 @@ fn a_two_signal_corridor_runs_both_policies_safely_and_the_second_rsu_plans_each
             );
         }
     }
+    // The two runs side by side print the corridor's figures; the time-space diagram
+    // measures position along the arterial.
+    let mut c = plant();
+    c.args(["inspect", "diff"])
+        .arg(dir.path().join("ego.mcap"))
+        .arg(dir.path().join("coop.mcap"));
+    let o = run_with_timeout(c, LIMIT);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for row in [
+        "corridor (per finished trip)",
+        "travel time (s)",
+        "fuel (g/km)",
+        "max queue per approach (m)",
+        "intersection 2 lane b",
+        "cars per green (mean / max)",
+    ] {
+        assert!(text.contains(row), "no {row:?} in\n{text}");
+    }
+    let mut c = plant();
+    c.args(["inspect", "plot", "--out"])
+        .arg(dir.path().join("coop-diagram"))
+        .arg(dir.path().join("coop.mcap"));
+    let o = run_with_timeout(c, LIMIT);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let svg = std::fs::read_to_string(dir.path().join("coop-diagram.svg")).unwrap();
+    assert!(svg.contains("position along the arterial (m)"));
 }
 
 /// The corridor with its twelve cars at t = 0 and a flow that keeps cars coming for a
@@ -213,6 +330,64 @@ fn corridor_with_demand(dir: &Path) -> PathBuf {
     let path = dir.join("demand.toml");
     std::fs::write(&path, text).unwrap();
     path
+}
+
+/// A delayed entry is counted as the referee recorded it, each car's trip starts at
+/// its entry, and every approach's longest queue is what the cars' sensing at that
+/// moment shows.
+fn assert_entries_and_queues_agree(m: &Value, r: &Referee, out: &Path, what: &str) {
+    let corridor = &m["corridor"];
+    let delayed = r
+        .other
+        .iter()
+        .filter(|e| e["kind"] == "entered" && e["delay_s"].as_f64().unwrap() > 0.0)
+        .count();
+    assert_eq!(corridor["totals"]["delayed_entries"], delayed, "{what}");
+    for e in r.other.iter().filter(|e| e["kind"] == "entered") {
+        let v = m["vehicles"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|v| v["id"] == e["car"])
+            .unwrap();
+        let at = e["k"].as_f64().unwrap() * 0.01;
+        assert!(
+            (v["trip"]["entered_s"].as_f64().unwrap() - at).abs() < 1e-9,
+            "{what}: {e}"
+        );
+    }
+    let lines: Vec<f64> = corridor["intersections"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x["stop_line_m"].as_f64().unwrap())
+        .collect();
+    let mut queued = false;
+    for (i, x) in corridor["intersections"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .enumerate()
+    {
+        for (lane, q) in x["approach"].as_array().unwrap().iter().enumerate() {
+            let longest = q["max_queue_m"].as_f64().unwrap();
+            if longest == 0.0 {
+                continue;
+            }
+            queued = true;
+            let from = if i == 0 {
+                f64::NEG_INFINITY
+            } else {
+                lines[i - 1]
+            };
+            let at = q["max_queue_at_s"].as_f64().unwrap();
+            let (m, n) = queue_at(out, at, from, lines[i], lane as u64);
+            assert!((m - longest).abs() < 1e-9, "{what}: {q} vs {m} m");
+            assert_eq!(q["max_queue_vehicles"], n, "{what}: {q}");
+        }
+    }
+    // A minute of 700 veh/h/lane on top of the twelve cars queues somewhere.
+    assert!(queued, "{what}: no queue at all");
 }
 
 /// Cars enter during the run as processes of their own: the vehicle processes alive
@@ -252,6 +427,7 @@ fn cars_entering_over_time_are_processes_that_come_and_go() {
         assert_eq!(t["red_light_violations"], 0, "{policy}: {t}");
         assert!(t["min_gap_m"].as_f64().unwrap() >= 2.0, "{policy}: {t}");
         assert_eq!(t["finished"].as_u64().unwrap() as usize, cars, "{policy}");
+        assert_entries_and_queues_agree(&m, &r, &out, policy);
         for v in m["vehicles"].as_array().unwrap() {
             let id = v["id"].as_u64().unwrap();
             for at in [FIRST, SECOND] {

@@ -149,7 +149,7 @@ mod tests {
             Cmd::Fleet {
                 what: fleet::FleetCmd::Gen(fleet::GenArgs {
                     cars: 40,
-                    lanes: 3,
+                    lanes: Some(3),
                     seed: 7,
                     ..
                 })

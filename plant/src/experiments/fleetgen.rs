@@ -1,7 +1,7 @@
 //! `plant fleet gen`: generated fleets for tests and experiments beyond the paper's.
 //! Deterministic in the seed: same arguments, same file.
 
-use shared::fleet::{Car, Fleet, Intersection, Road};
+use shared::fleet::{Arrivals, Car, Fleet, Flow, Intersection, Road};
 use shared::rng::SplitMix64;
 use shared::signal::{Phase, PhaseState, SignalPlan};
 
@@ -109,6 +109,150 @@ pub fn to_toml(fleet: &Fleet, opts: &GenOptions) -> Result<String, String> {
     Ok(text)
 }
 
+/// A generated corridor: `intersections` fixed-time signals `block_m` apart, offsets
+/// for a green wave at the speed limit, and one flow of `vehicles_per_hour` per lane
+/// entering every lane for `duration_s` (`plant fleet gen --intersections`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CorridorOptions {
+    pub intersections: usize,
+    pub block_m: f64,
+    pub lanes: usize,
+    /// Per lane.
+    pub vehicles_per_hour: f64,
+    pub duration_s: f64,
+    pub arrivals: Arrivals,
+    pub red_s: f64,
+    pub green_s: f64,
+    pub yellow_s: f64,
+}
+
+impl Default for CorridorOptions {
+    /// `fleets/arterial.toml`: 4 signals on 250 m blocks, 2 lanes, 700 veh/h/lane for
+    /// ten minutes, red 30 s, green 27 s, yellow 3 s.
+    fn default() -> Self {
+        Self {
+            intersections: 4,
+            block_m: 250.0,
+            lanes: 2,
+            vehicles_per_hour: 700.0,
+            duration_s: 600.0,
+            arrivals: Arrivals::Poisson,
+            red_s: 30.0,
+            green_s: 27.0,
+            yellow_s: 3.0,
+        }
+    }
+}
+
+/// The road of generated corridors: an urban arterial (50 km/h).
+const CORRIDOR_SPEED_LIMIT_MPS: f64 = 13.89;
+/// Cars enter this far before the first stop line, and a DSRC RSU is heard this far.
+const CORRIDOR_ENTRY_M: f64 = 300.0;
+const CORRIDOR_RSU_RANGE_M: f64 = 300.0;
+/// A block must hold the intersection's box and a few cars.
+const MIN_BLOCK_M: f64 = 50.0;
+
+/// The corridor of `opts`, or what is wrong with them. Cars take the paper's
+/// vehicle; entry speeds are 11 m/s to the limit.
+pub fn corridor(opts: &CorridorOptions) -> Result<Fleet, String> {
+    let max = shared::msg::MAX_RSUS;
+    if !(1..=max).contains(&opts.intersections) {
+        return Err(format!("--intersections must be 1 to {max} (one RSU each)"));
+    }
+    if opts.lanes == 0 || opts.lanes > 26 {
+        return Err("--lanes must be 1 to 26".into());
+    }
+    if !(opts.block_m.is_finite() && opts.block_m >= MIN_BLOCK_M) {
+        return Err(format!(
+            "--block-m must be at least {MIN_BLOCK_M} m (got {})",
+            opts.block_m
+        ));
+    }
+    let positive = |v: f64| v.is_finite() && v > 0.0;
+    if !positive(opts.vehicles_per_hour) || !positive(opts.duration_s) {
+        return Err("--flow and --duration must be positive".into());
+    }
+    let base = Fleet::paper();
+    let plan = |offset_s: f64| SignalPlan {
+        offset_s,
+        phases: vec![
+            Phase {
+                state: PhaseState::Red,
+                duration_s: opts.red_s,
+            },
+            Phase {
+                state: PhaseState::Green,
+                duration_s: opts.green_s,
+            },
+            Phase {
+                state: PhaseState::Yellow,
+                duration_s: opts.yellow_s,
+            },
+        ],
+    };
+    let cycle_s = opts.red_s + opts.green_s + opts.yellow_s;
+    let intersections = (0..opts.intersections)
+        .map(|i| {
+            let stop_line_m = i as f64 * opts.block_m;
+            // The green wave: each signal's plan starts as late as a car at the limit
+            // takes from the first line, to 0.1 s.
+            let wave_s = stop_line_m / CORRIDOR_SPEED_LIMIT_MPS;
+            Intersection {
+                id: i as u32 + 1,
+                stop_line_m,
+                signal: plan((wave_s.rem_euclid(cycle_s) * 10.0).round() / 10.0),
+                rsu_x_m: stop_line_m,
+                rsu_range_m: Some(CORRIDOR_RSU_RANGE_M),
+            }
+        })
+        .collect();
+    let lanes: Vec<String> = (0..opts.lanes)
+        .map(|i| ((b'a' + i as u8) as char).to_string())
+        .collect();
+    Ok(Fleet {
+        road: Road {
+            speed_limit_mps: CORRIDOR_SPEED_LIMIT_MPS,
+            exit_distance_m: 100.0,
+            entry_distance_m: Some(CORRIDOR_ENTRY_M),
+            lanes,
+            ..base.road.clone()
+        },
+        intersections,
+        flows: vec![Flow {
+            lanes: (0..opts.lanes).collect(),
+            vehicles_per_hour: opts.vehicles_per_hour,
+            from_s: 0.0,
+            to_s: opts.duration_s,
+            arrivals: opts.arrivals,
+            speed_min_mps: 11.0,
+            speed_max_mps: CORRIDOR_SPEED_LIMIT_MPS,
+            min_headway_s: Flow::DEFAULT_MIN_HEADWAY_S,
+            params: base.defaults.clone(),
+        }],
+        defaults: base.defaults,
+        cars: Vec::new(),
+    })
+}
+
+/// The TOML of a generated corridor, checked by parsing it back (which applies
+/// every check of a fleet file, the size of the demand among them).
+pub fn corridor_toml(fleet: &Fleet, opts: &CorridorOptions) -> Result<String, String> {
+    let body = toml::to_string(fleet).map_err(|e| e.to_string())?;
+    let text = format!(
+        "# Generated by `plant fleet gen --intersections {} --block-m {} --lanes {} --flow {} \
+         --duration {}`:\n# a green wave at {} m/s; the flow enters every lane ({} veh/h each).\n\n{body}",
+        opts.intersections,
+        opts.block_m,
+        opts.lanes,
+        opts.vehicles_per_hour,
+        opts.duration_s,
+        CORRIDOR_SPEED_LIMIT_MPS,
+        opts.vehicles_per_hour,
+    );
+    Fleet::from_toml_str(&text, "<generated corridor>").map_err(|e| e.to_string())?;
+    Ok(text)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -151,5 +295,64 @@ mod tests {
             });
             assert!(e.is_err(), "{gap_m:?}");
         }
+    }
+
+    /// The defaults write `fleets/arterial.toml` (the same scenario, comments aside);
+    /// what cannot be a corridor is refused.
+    #[test]
+    fn the_default_corridor_is_the_example_arterial() {
+        let opts = CorridorOptions::default();
+        let fleet = corridor(&opts).unwrap();
+        let text = corridor_toml(&fleet, &opts).unwrap();
+        let example = Fleet::from_file(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../fleets/arterial.toml"
+        )))
+        .unwrap();
+        assert_eq!(Fleet::from_toml_str(&text, "x").unwrap(), example);
+        let six = CorridorOptions {
+            intersections: 6,
+            block_m: 400.0,
+            lanes: 3,
+            ..opts
+        };
+        let f = corridor(&six).unwrap();
+        assert_eq!(f.intersections.len(), 6);
+        assert_eq!(f.intersections[5].stop_line_m, 2000.0);
+        // 2000 m at 13.89 m/s is 144.0 s, 24.0 s into the third 60 s cycle.
+        assert_eq!(f.intersections[5].signal.offset_s, 24.0);
+        corridor_toml(&f, &six).unwrap();
+        for bad in [
+            CorridorOptions {
+                intersections: 0,
+                ..opts
+            },
+            CorridorOptions {
+                intersections: 65,
+                ..opts
+            },
+            CorridorOptions {
+                block_m: 20.0,
+                ..opts
+            },
+            CorridorOptions {
+                vehicles_per_hour: -1.0,
+                ..opts
+            },
+            CorridorOptions {
+                duration_s: f64::NAN,
+                ..opts
+            },
+            CorridorOptions { lanes: 0, ..opts },
+        ] {
+            assert!(corridor(&bad).is_err(), "{bad:?}");
+        }
+        // Past 100 000 vehicles the fleet checks refuse the demand.
+        let huge = CorridorOptions {
+            vehicles_per_hour: 1e6,
+            duration_s: 3600.0,
+            ..opts
+        };
+        assert!(corridor_toml(&corridor(&huge).unwrap(), &huge).is_err());
     }
 }

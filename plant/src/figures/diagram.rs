@@ -1,7 +1,9 @@
 //! Time-distance diagrams, the paper's Fig. 9 and 10: one panel per lane, time on
-//! the x axis, distance to the stop line on the y axis (0 at the line, positive
-//! before it, negative past it), one line per vehicle labelled with its id at its
-//! start, and the signal drawn as a red/green/yellow strip along the stop line.
+//! the x axis, distance on the y axis, one line per vehicle labelled with its id at
+//! its start, and every signal drawn as a red/green/yellow strip along its stop line.
+//! On a corridor, the time-space diagram traffic engineers read: position along the
+//! arterial upwards, one strip per intersection, and with many cars thin lines in
+//! one colour without labels.
 //!
 //! Text is rendered with DejaVu Sans embedded in the binary (`assets/`, Bitstream
 //! Vera licence) through plotters' `ab_glyph` feature, so no system font or
@@ -11,6 +13,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -24,7 +27,8 @@ pub struct Trajectory {
     pub id: u32,
     /// Index into [`Diagram::lanes`].
     pub lane: usize,
-    /// (sim time s, distance to the stop line m: positive before the line, negative past it)
+    /// (sim time s, distance m on the diagram's y axis: to the stop line, positive
+    /// before it, or on a corridor along the arterial from the first stop line)
     pub points: Vec<(f64, f64)>,
 }
 
@@ -36,6 +40,23 @@ pub struct SignalBand {
     pub state: PhaseState,
 }
 
+/// One signal's states, drawn as a strip at its stop line.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SignalStrip {
+    /// Where its stop line is on the y axis, m.
+    pub at_m: f64,
+    pub bands: Vec<SignalBand>,
+}
+
+/// How vehicle lines are drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Lines {
+    /// Each in a colour of its own by order of arrival, 2 px, with its id at its start.
+    Labelled,
+    /// All thin (1 px) in one colour, no labels: hundreds of cars stay legible.
+    Dense(RGBColor),
+}
+
 /// What [`time_distance`] draws.
 #[derive(Debug, Clone, Copy)]
 pub struct Diagram<'a> {
@@ -44,7 +65,11 @@ pub struct Diagram<'a> {
     /// Lane names, one panel each, top to bottom; a name `a` is titled "lane a".
     pub lanes: &'a [String],
     pub trajectories: &'a [Trajectory],
-    pub signal: &'a [SignalBand],
+    /// Every signal, each at its stop line.
+    pub signals: &'a [SignalStrip],
+    /// What the y axis measures ("distance to stop line (m)").
+    pub y_desc: &'a str,
+    pub lines: Lines,
 }
 
 const TITLE_PX: u32 = 32;
@@ -157,7 +182,18 @@ impl Frame {
                 .filter(|p| finite(p))
         };
         let (mut t0, mut t1) = (f64::INFINITY, f64::NEG_INFINITY);
-        let (mut d0, mut d1) = (0.0f64, 0.0f64);
+        // Every stop line in view (0 when there is none).
+        let lines = diagram
+            .signals
+            .iter()
+            .map(|s| s.at_m)
+            .filter(|d| d.is_finite());
+        let (mut d0, mut d1) = lines.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), d| {
+            (lo.min(d), hi.max(d))
+        });
+        if d0 > d1 {
+            (d0, d1) = (0.0, 0.0);
+        }
         for &(t, d) in points() {
             t0 = t0.min(t);
             t1 = t1.max(t);
@@ -167,8 +203,9 @@ impl Frame {
         if t0 > t1 {
             // No vehicle: show the signal plan alone.
             for b in diagram
-                .signal
+                .signals
                 .iter()
+                .flat_map(|s| &s.bands)
                 .filter(|b| b.start_s.is_finite() && b.end_s.is_finite())
             {
                 t0 = t0.min(b.start_s);
@@ -244,6 +281,36 @@ fn overlaps(a: (i32, i32, i32, i32), b: (i32, i32, i32, i32)) -> bool {
     a.0 < b.2 && b.0 < a.2 && a.1 < b.3 && b.1 < a.3
 }
 
+/// Each stop line, then its signal's strip on it.
+fn draw_signals<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    signals: &[SignalStrip],
+    frame: &Frame,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let ((x0, x1), (y0, y1)) = (frame.x, frame.y);
+    let strip_half = 0.012 * (y1 - y0);
+    for strip in signals {
+        let at = strip.at_m;
+        chart.draw_series(LineSeries::new(
+            [(x0, at), (x1, at)],
+            BLACK.mix(0.45).stroke_width(1),
+        ))?;
+        chart.draw_series(strip.bands.iter().filter_map(|b| {
+            let (s, e) = (b.start_s.max(x0), b.end_s.min(x1));
+            (e > s).then(|| {
+                Rectangle::new(
+                    [(s, at - strip_half), (e, at + strip_half)],
+                    signal_colour(b.state).filled(),
+                )
+            })
+        }))?;
+    }
+    Ok(())
+}
+
 /// `raster` is true for the bitmap backend: plotters' ab_glyph rasteriser draws a
 /// vertically centred label about 0.27 em above its anchor (the SVG backend leaves
 /// centring to the viewer), so the y tick labels are moved down to match their ticks.
@@ -269,7 +336,6 @@ where
     let panels = body.split_evenly((diagram.lanes.len(), 1));
     let (x0, x1) = frame.x;
     let (y0, y1) = frame.y;
-    let strip_half = 0.012 * (y1 - y0);
 
     for (lane, (panel, name)) in panels.iter().zip(diagram.lanes).enumerate() {
         let last = lane + 1 == diagram.lanes.len();
@@ -293,7 +359,7 @@ where
             .y_label_formatter(&tick)
             .label_style((FONT, TICK_PX))
             .axis_desc_style((FONT, AXIS_DESC_PX))
-            .y_desc("distance to stop line (m)")
+            .y_desc(diagram.y_desc)
             .bold_line_style(RGBColor(205, 205, 205))
             .light_line_style(RGBColor(238, 238, 238));
         if last {
@@ -301,20 +367,7 @@ where
         }
         mesh.draw()?;
 
-        // The stop line, then the signal strip on it.
-        chart.draw_series(LineSeries::new(
-            [(x0, 0.0), (x1, 0.0)],
-            BLACK.mix(0.45).stroke_width(1),
-        ))?;
-        chart.draw_series(diagram.signal.iter().filter_map(|b| {
-            let (s, e) = (b.start_s.max(x0), b.end_s.min(x1));
-            (e > s).then(|| {
-                Rectangle::new(
-                    [(s, -strip_half), (e, strip_half)],
-                    signal_colour(b.state).filled(),
-                )
-            })
-        }))?;
+        draw_signals(&mut chart, diagram.signals, frame)?;
 
         // Vehicles, in order of their first point so labels stack predictably.
         let mut vehicles: Vec<(&Trajectory, Vec<(f64, f64)>)> = diagram
@@ -333,13 +386,19 @@ where
         );
         let mut placed: Vec<(i32, i32, i32, i32)> = Vec::new();
         for (rank, (t, pts)) in vehicles.iter().enumerate() {
-            // By order of arrival in the lane, so neighbouring lines differ.
-            let colour = PALETTE[rank % PALETTE.len()];
+            let (colour, width) = match diagram.lines {
+                // By order of arrival in the lane, so neighbouring lines differ.
+                Lines::Labelled => (PALETTE[rank % PALETTE.len()], 2),
+                Lines::Dense(colour) => (colour, 1),
+            };
             let start = pts[0];
             chart.draw_series(LineSeries::new(
                 simplify(pts, px_scale, SIMPLIFY_PX),
-                colour.stroke_width(2),
+                colour.stroke_width(width),
             ))?;
+            if diagram.lines != Lines::Labelled {
+                continue;
+            }
 
             // Id label above the start; moved up a row while it would overlap another.
             let text = t.id.to_string();
@@ -393,6 +452,16 @@ mod tests {
                 eprintln!("kept {}", self.0.display());
             }
         }
+    }
+
+    const DISTANCE: &str = "distance to stop line (m)";
+
+    /// One signal, at the stop line (distance 0).
+    fn at_line(bands: &[SignalBand]) -> Vec<SignalStrip> {
+        vec![SignalStrip {
+            at_m: 0.0,
+            bands: bands.to_vec(),
+        }]
     }
 
     /// A fixed-time plan: red 30 s, green 27 s, yellow 3 s, from t = 0.
@@ -480,7 +549,9 @@ mod tests {
             title: "Vehicle trajectories (synthetic)",
             lanes: &lanes,
             trajectories: &trajectories,
-            signal: &signal,
+            signals: &at_line(&signal),
+            y_desc: DISTANCE,
+            lines: Lines::Labelled,
         };
         let (png, svg) = time_distance(&diagram, &dir.0.join("fig")).unwrap();
         assert_eq!(png, dir.0.join("fig.png"));
@@ -540,7 +611,9 @@ mod tests {
             title: "Vehicle trajectories of Coop-EAD",
             lanes: &lanes,
             trajectories: &trajectories,
-            signal: &signal,
+            signals: &at_line(&signal),
+            y_desc: DISTANCE,
+            lines: Lines::Labelled,
         };
         let (png, svg) = time_distance(&diagram, &dir.0.join("many")).unwrap();
         assert!(std::fs::metadata(png).unwrap().len() > 20_000);
@@ -560,7 +633,9 @@ mod tests {
             title: "",
             lanes: &lanes,
             trajectories: &trajectories,
-            signal: &signal,
+            signals: &at_line(&signal),
+            y_desc: DISTANCE,
+            lines: Lines::Labelled,
         };
         assert!(time_distance(&diagram, &dir.0.join("x")).is_err());
         let diagram = Diagram {
@@ -585,7 +660,9 @@ mod tests {
             title: "no vehicles",
             lanes: &lanes,
             trajectories: &trajectories,
-            signal: &signal,
+            signals: &at_line(&signal),
+            y_desc: DISTANCE,
+            lines: Lines::Labelled,
         };
         let (png, svg) = time_distance(&diagram, &dir.0.join("sub/dir/fig")).unwrap();
         assert!(png.exists());
@@ -600,7 +677,9 @@ mod tests {
             title: "",
             lanes: &lanes,
             trajectories: &trajectories,
-            signal: &signal,
+            signals: &at_line(&signal),
+            y_desc: DISTANCE,
+            lines: Lines::Labelled,
         };
         let f = Frame::new(&diagram).unwrap();
         assert!(f.x.0 < 0.0 && f.x.1 > 60.0);
@@ -609,6 +688,50 @@ mod tests {
         assert_eq!(lane_title("Lane B"), "Lane B");
         assert_eq!(tick(&-0.0), "0");
         assert_eq!(tick(&2.5), "2.5");
+    }
+
+    /// A corridor: one strip per signal at its own line (twice the red bands of one),
+    /// dense lines without labels.
+    #[test]
+    fn a_corridor_draws_every_signal_and_dense_lines() {
+        let dir = TempDir::new("corridor");
+        let lanes = vec!["a".to_string()];
+        let trajectories: Vec<_> = (0..80)
+            .map(|i| cruise(i, 0, 1.5 * i as f64, 0.0, -0.5, 120.0))
+            .collect();
+        let bands = plan(120.0);
+        let one = at_line(&bands);
+        let two = vec![
+            one[0].clone(),
+            SignalStrip {
+                at_m: 250.0,
+                bands: bands.clone(),
+            },
+        ];
+        let draw = |signals: &[SignalStrip], name: &str| {
+            let diagram = Diagram {
+                title: "corridor",
+                lanes: &lanes,
+                trajectories: &trajectories,
+                signals,
+                y_desc: "position along the arterial (m)",
+                lines: Lines::Dense(RGBColor(31, 119, 180)),
+            };
+            let f = Frame::new(&diagram).unwrap();
+            let (_, svg) = time_distance(&diagram, &dir.0.join(name)).unwrap();
+            (f, std::fs::read_to_string(svg).unwrap())
+        };
+        let (_, one_svg) = draw(&one, "one");
+        let (frame, two_svg) = draw(&two, "two");
+        let reds = |svg: &str| svg.matches("#D62728").count();
+        assert!(reds(&one_svg) > 0);
+        assert_eq!(reds(&two_svg), 2 * reds(&one_svg));
+        assert!(frame.y.1 > 250.0, "{frame:?}");
+        assert!(two_svg.contains("position along the arterial (m)"));
+        assert!(
+            !two_svg.contains(">\n79\n</text>"),
+            "dense lines have no labels"
+        );
     }
 
     #[test]

@@ -1,17 +1,23 @@
 //! Figures from a recording alone: the time-distance diagram of the paper's Fig. 9
 //! and 10 (distance to the stop line over time, one line per car, one panel per lane,
-//! the signal drawn along the stop line).
+//! the signal drawn along the stop line), and on a corridor its time-space diagram
+//! (position along the arterial upwards, every signal at its stop line).
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use shared::msg::Sensed;
 
-use crate::figures::diagram::{self, Diagram, SignalBand, Trajectory};
+use plotters::style::RGBColor;
+
+use crate::figures::diagram::{self, Diagram, Lines, SignalBand, SignalStrip, Trajectory};
 use crate::recording::reader::{ReadError, run_fleet, run_metadata};
 
 /// One point per this many sim seconds is plenty for a figure (and keeps SVGs small).
 const SAMPLE_S: f64 = 0.1;
+
+/// With more cars than this, lines are thin, in the policy's colour, unlabelled.
+const LABELLED_UP_TO: usize = 60;
 
 /// Draw the diagram of `recording` to `<stem>.png` and `<stem>.svg`.
 pub fn time_distance(recording: &Path, stem: &Path, title: &str) -> Result<(PathBuf, PathBuf)> {
@@ -25,6 +31,12 @@ pub fn time_distance(recording: &Path, stem: &Path, title: &str) -> Result<(Path
             why: "the recording has no step_s metadata".into(),
         })?;
     let every = (SAMPLE_S / step_s).round().max(1.0) as u64;
+    // A corridor (several signals, or cars entering during the run) is drawn as a
+    // time-space diagram: position along the arterial from the first stop line,
+    // upwards. The paper's scenario keeps its Fig. 9 axis, distance to the line.
+    let first = fleet.stop_line_m();
+    let corridor = fleet.intersections.len() > 1 || fleet.cars.iter().any(|c| c.enter_s > 0.0);
+    let y_of = |x: f64| if corridor { x - first } else { first - x };
 
     let mut trajectories: Vec<Trajectory> = fleet
         .cars
@@ -55,31 +67,57 @@ pub fn time_distance(recording: &Path, stem: &Path, title: &str) -> Result<(Path
         let (time_s, x) = (v.t_s, v.x_front_m);
         // A car that changed lanes is drawn in the lane it crossed in.
         t.lane = usize::from(v.lane);
-        t.points.push((time_s, fleet.stop_line_m() - x));
+        t.points.push((time_s, y_of(x)));
         end_s = end_s.max(time_s);
         Ok(true)
     })?;
     if let Some(w) = ending.warning(recording) {
         eprintln!("{w}");
     }
-    let signal: Vec<SignalBand> = fleet
-        .signal()
-        .events_from(0.0, 64)
-        .into_iter()
-        .take_while(|(_, start, _)| *start < end_s)
-        .map(|(state, start, end)| SignalBand {
-            start_s: start.max(0.0),
-            end_s: end.min(end_s),
-            state,
+    let signals: Vec<SignalStrip> = fleet
+        .intersections
+        .iter()
+        .map(|i| SignalStrip {
+            at_m: y_of(i.stop_line_m),
+            bands: i
+                .signal
+                .events_after(0.0)
+                .take_while(|(_, start, _)| *start < end_s)
+                .map(|(state, start, end)| SignalBand {
+                    start_s: start.max(0.0),
+                    end_s: end.min(end_s),
+                    state,
+                })
+                .collect(),
         })
         .collect();
+    let lines = if trajectories.len() <= LABELLED_UP_TO {
+        Lines::Labelled
+    } else {
+        Lines::Dense(policy_colour(meta.get("policy").map(String::as_str)))
+    };
     diagram::time_distance(
         &Diagram {
             title,
             lanes: &fleet.road.lanes,
             trajectories: &trajectories,
-            signal: &signal,
+            signals: &signals,
+            y_desc: if corridor {
+                "position along the arterial (m)"
+            } else {
+                "distance to stop line (m)"
+            },
+            lines,
         },
         stem,
     )
+}
+
+/// Dense lines' colour: one per policy, apart from the signal's red, green, yellow.
+fn policy_colour(policy: Option<&str>) -> RGBColor {
+    match policy {
+        Some("ego") => RGBColor(31, 119, 180),
+        Some("coop") => RGBColor(148, 103, 189),
+        _ => RGBColor(40, 40, 40),
+    }
 }

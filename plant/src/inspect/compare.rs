@@ -34,6 +34,11 @@ fn fmt_change(c: Option<f64>) -> String {
     c.map_or("-".into(), |c| format!("{c:+.1} %"))
 }
 
+/// The signed change from `base` to `new`, printed (`-` when base is 0).
+pub fn fmt_change_from(base: f64, new: f64) -> String {
+    fmt_change(change_pct(base, new))
+}
+
 /// Cars per green window and lane, in crossing order: the table the paper prints as
 /// Table III (Ego-EAD) and Table IV (Coop-EAD), here from what actually crossed.
 pub fn clusters(m: &Metrics) -> BTreeMap<Option<u32>, BTreeMap<String, Vec<u32>>> {
@@ -124,8 +129,9 @@ impl Comparison {
 }
 
 /// Two runs' metrics side by side with signed changes from `a` to `b`: energy and
-/// emissions per car per trip (Table V), safety, and the channel. `plant compare`
-/// prints it for Ego-EAD against Coop-EAD, `plant inspect diff` for any two files.
+/// emissions per car per trip (Table V), safety, the channel, and on a corridor its
+/// travel times, queues and throughput per green. `plant compare` prints it for
+/// Ego-EAD against Coop-EAD, `plant inspect diff` for any two files.
 pub fn side_by_side(a: &Metrics, b: &Metrics, name_a: &str, name_b: &str) -> String {
     let (e, c) = (&a.totals, &b.totals);
     let mut s = String::new();
@@ -204,6 +210,22 @@ pub fn side_by_side(a: &Metrics, b: &Metrics, name_a: &str, name_b: &str) -> Str
         let _ = writeln!(s, "  {name:<32} {x:>10.2}  {y:>10.2}");
     }
     s.push('\n');
+    s.push_str(&channel_rows(a, b, name_a, name_b));
+    if a.is_corridor() || b.is_corridor() {
+        s.push('\n');
+        s.push_str(&crate::inspect::corridor::side_by_side(
+            &a.corridor,
+            &b.corridor,
+            name_a,
+            name_b,
+        ));
+    }
+    s
+}
+
+/// The channel rows of [`side_by_side`].
+fn channel_rows(a: &Metrics, b: &Metrics, name_a: &str, name_b: &str) -> String {
+    let mut s = String::new();
     let (ca, cb) = (&a.channel, &b.channel);
     let _ = writeln!(s, "{:<34} {name_a:>10}  {name_b:>10}    change", "channel");
     let _ = writeln!(

@@ -14,6 +14,7 @@ use shared::fleet::Fleet;
 use shared::msg::{PlanEntry, Role};
 use shared::signal::PhaseState;
 
+use crate::inspect::corridor::{Corridor, CorridorPass, Crossed, PerCar, Trip};
 use crate::recording::reader::Item;
 use crate::recording::tally::{DecisionOutcomes, RadioTally, find};
 use crate::recording::writer::{RUN_METADATA, topic};
@@ -53,6 +54,8 @@ pub struct VehicleMetrics {
     pub min_gap_m: Option<f64>,
     /// Coop-EAD: the car's entry of the last cluster plan before it crossed.
     pub plan: Option<PlannedSlot>,
+    /// Its trip along the corridor: entry, exit, delay, every stop line crossed.
+    pub trip: Trip,
 }
 
 /// What the RSU's plan said for a car.
@@ -134,9 +137,22 @@ pub struct Metrics {
     pub vehicles: Vec<VehicleMetrics>,
     pub totals: Totals,
     pub channel: ChannelMetrics,
+    /// Per intersection (throughput per green, queues, spillback) and corridor totals.
+    pub corridor: Corridor,
     /// Set when the recording was cut short or damaged: what was lost.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub recording_warning: Option<String>,
+}
+
+impl Metrics {
+    /// More than the paper's scenario (several signals, or cars entering during the
+    /// run): the reports then print the corridor's figures.
+    pub fn is_corridor(&self) -> bool {
+        crate::inspect::corridor::is_corridor(
+            self.corridor.intersections.len(),
+            self.vehicles.iter().map(|v| &v.trip),
+        )
+    }
 }
 
 #[derive(Default)]
@@ -220,6 +236,7 @@ struct Pass {
     /// the step, so this is exact and its size bounded by the largest latency).
     latency_ticks: BTreeMap<u64, u64>,
     last_ns: u64,
+    corridor: CorridorPass,
 }
 
 impl Pass {
@@ -248,6 +265,7 @@ impl Pass {
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| anyhow!("{e}"))?;
         Ok(Self {
+            corridor: CorridorPass::new(&fleet, step_s),
             fleet,
             step_s,
             seed,
@@ -301,6 +319,15 @@ impl Pass {
                         .with_context(|| format!("decoding a message on {}", msg.channel.topic))?,
                 };
                 let params = &self.fleet.cars[i].params;
+                if v.finished == 0 {
+                    self.corridor.sensed(
+                        msg.log_time,
+                        v.lane as usize,
+                        v.x_front_m.unwrap_or(f64::NAN),
+                        v.speed_mps.unwrap_or(0.0),
+                        params.length_m(),
+                    );
+                }
                 sensed(&mut self.acc[i], &v, params, &self.classes[i], self.step_s)
             }
             "bsm" => self.radio.broadcast(),
@@ -358,7 +385,11 @@ impl Pass {
             (EventKind::Collision { .. }, _) => self.collisions += 1,
             (EventKind::RedLightViolation { .. }, _) => self.red += 1,
             (EventKind::StalledPastLine { .. }, _) => self.stalled += 1,
-            (EventKind::TripFinished, Some(i)) => self.acc[i].trip_finished = true,
+            (EventKind::TripFinished, Some(i)) => {
+                self.acc[i].trip_finished = true;
+                self.corridor.finished(i, e.k);
+            }
+            (EventKind::Entered { delay_s }, Some(i)) => self.corridor.entered(i, e.k, *delay_s),
             (
                 EventKind::Crossing {
                     t_s,
@@ -367,10 +398,22 @@ impl Pass {
                     intersection,
                 },
                 Some(i),
-            ) if *intersection == self.fleet.first().id => {
-                let a = &mut self.acc[i];
-                a.cross = Some((*t_s, *green_index, *state == PhaseState::Yellow));
-                a.cross_lane = Some(a.lane);
+            ) => {
+                let in_yellow = *state == PhaseState::Yellow;
+                self.corridor.crossed(
+                    i,
+                    Crossed {
+                        intersection: *intersection,
+                        t_s: *t_s,
+                        green_index: *green_index,
+                        in_yellow,
+                    },
+                );
+                if *intersection == self.fleet.first().id {
+                    let a = &mut self.acc[i];
+                    a.cross = Some((*t_s, *green_index, in_yellow));
+                    a.cross_lane = Some(a.lane);
+                }
             }
             _ => {}
         }
@@ -390,14 +433,21 @@ impl Pass {
             radio,
             latency_ticks,
             last_ns,
+            mut corridor,
             ..
         } = self;
+        let fuel_co2_g: Vec<(f64, f64)> = acc
+            .iter()
+            .map(|a| (a.emissions.fuel_g, a.emissions.co2_g))
+            .collect();
+        let trips = corridor.trips(&fleet, &fuel_co2_g);
         let vehicles: Vec<VehicleMetrics> = fleet
             .cars
             .iter()
             .zip(&acc)
+            .zip(trips)
             .enumerate()
-            .map(|(i, (c, a))| VehicleMetrics {
+            .map(|(i, ((c, a), trip))| VehicleMetrics {
                 id: c.id,
                 lane: fleet.road.lanes[c.lane].clone(),
                 cross_lane: a.cross_lane.and_then(|l| fleet.road.lanes.get(l).cloned()),
@@ -419,38 +469,22 @@ impl Pass {
                 max_abs_jerk_mps3: a.max_jerk,
                 min_gap_m: a.min_gap,
                 plan: a.plan.clone(),
+                trip,
             })
             .collect();
         let totals = totals_of(&vehicles, collisions, red, stalled);
-        let RadioTally {
-            delivered,
-            dropped,
-            receptions,
-            sent,
-        } = radio;
-        let latency_sum_ms: f64 = latency_ticks
+        let trips: Vec<Trip> = vehicles.iter().map(|v| v.trip.clone()).collect();
+        let per_car: Vec<PerCar> = vehicles
             .iter()
-            .map(|(t, n)| *t as f64 * step_s * 1e3 * *n as f64)
-            .sum();
-        let channel = ChannelMetrics {
-            sent,
-            receptions,
-            delivered,
-            dropped,
-            delivery_ratio: if receptions == 0 {
-                0.0
-            } else {
-                delivered as f64 / receptions as f64
-            },
-            latency_ms: Latency {
-                mean: if delivered == 0 {
-                    0.0
-                } else {
-                    latency_sum_ms / delivered as f64
-                },
-                p99: percentile_ticks(&latency_ticks, 0.99) as f64 * step_s * 1e3,
-            },
-        };
+            .map(|v| PerCar {
+                stops: v.stops,
+                fuel_g: v.fuel_g,
+                co2_g: v.co2_g,
+                energy_kj: v.energy_kj,
+            })
+            .collect();
+        let corridor = corridor.finish(&trips, &per_car);
+        let channel = channel_metrics(radio, &latency_ticks, step_s);
         Metrics {
             policy,
             seed,
@@ -460,8 +494,46 @@ impl Pass {
             vehicles,
             totals,
             channel,
+            corridor,
             recording_warning: None,
         }
+    }
+}
+
+/// The channel's delivery statistics from the tally and the latency histogram.
+fn channel_metrics(
+    radio: RadioTally,
+    latency_ticks: &BTreeMap<u64, u64>,
+    step_s: f64,
+) -> ChannelMetrics {
+    let RadioTally {
+        delivered,
+        dropped,
+        receptions,
+        sent,
+    } = radio;
+    let latency_sum_ms: f64 = latency_ticks
+        .iter()
+        .map(|(t, n)| *t as f64 * step_s * 1e3 * *n as f64)
+        .sum();
+    ChannelMetrics {
+        sent,
+        receptions,
+        delivered,
+        dropped,
+        delivery_ratio: if receptions == 0 {
+            0.0
+        } else {
+            delivered as f64 / receptions as f64
+        },
+        latency_ms: Latency {
+            mean: if delivered == 0 {
+                0.0
+            } else {
+                latency_sum_ms / delivered as f64
+            },
+            p99: percentile_ticks(latency_ticks, 0.99) as f64 * step_s * 1e3,
+        },
     }
 }
 
@@ -471,6 +543,7 @@ struct SensedFields {
     lane: u64,
     finished: u64,
     has_lead: u64,
+    x_front_m: Option<f64>,
     speed_mps: Option<f64>,
     accel_mps2: Option<f64>,
     gap_m: Option<f64>,
@@ -504,6 +577,7 @@ impl SensedFields {
         let lane = int(next(b"\"lane\":")?)?;
         let finished = int(next(b"\"finished\":")?)?;
         let has_lead = int(next(b"\"has_lead\":")?)?;
+        let x_front_m = num(next(b"\"x_front_m\":")?)?;
         let speed_mps = num(next(b"\"speed_mps\":")?)?;
         let accel_mps2 = num(next(b"\"accel_mps2\":")?)?;
         let gap_m = num(next(b"\"gap_m\":")?)?;
@@ -511,6 +585,7 @@ impl SensedFields {
             lane,
             finished,
             has_lead,
+            x_front_m,
             speed_mps,
             accel_mps2,
             gap_m,
@@ -620,7 +695,15 @@ pub fn table(m: &Metrics) -> String {
         "policy {}  seed {}  sim {:.2} s  step {} s\n",
         m.policy, m.seed, m.sim_duration_s, m.step_s
     ));
-    s.push_str("car  lane  cross_s   green   stops  fuel_kJ  co2_g  wheel_kJ  min_gap_m\n");
+    // On a corridor, "cross_s" and "green" are the first signal's; the trip's travel
+    // time and delay follow.
+    let corridor = m.is_corridor();
+    s.push_str("car  lane  cross_s   green   stops  fuel_kJ  co2_g  wheel_kJ  min_gap_m");
+    s.push_str(if corridor {
+        "  travel_s  delay_s\n"
+    } else {
+        "\n"
+    });
     for v in &m.vehicles {
         let green = match (v.green_index, v.crossed_in_yellow) {
             (Some(g), false) => format!("{}", g + 1),
@@ -642,6 +725,15 @@ pub fn table(m: &Metrics) -> String {
             v.tractive_energy_kj,
             v.min_gap_m.map_or("-".into(), |g| format!("{g:.2}")),
         ));
+        if corridor {
+            let secs = |t: Option<f64>| t.map_or("-".into(), |t| format!("{t:.1}"));
+            s.pop();
+            s.push_str(&format!(
+                "  {:>8}  {:>7}\n",
+                secs(v.trip.travel_time_s),
+                secs(v.trip.delay_s)
+            ));
+        }
     }
     let t = &m.totals;
     s.push_str(&format!(
@@ -671,6 +763,9 @@ pub fn table(m: &Metrics) -> String {
             m.vehicles.len(),
             t.stalled_past_line
         ));
+    }
+    if m.is_corridor() {
+        s.push_str(&crate::inspect::corridor::table(&m.corridor));
     }
     s.push_str(&format!(
         "channel: {} sent, {} of {} receptions delivered ({:.1} %), latency mean {:.1} ms p99 {:.1} ms\n",

@@ -2,6 +2,7 @@
 //! through [`crate::recording::reader`] and nothing else.
 
 pub mod compare;
+pub mod corridor;
 pub mod dump;
 pub mod export;
 pub mod metrics;

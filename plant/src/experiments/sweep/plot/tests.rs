@@ -107,6 +107,7 @@ fn fake(job: Job) -> Outcome {
                 p99: 45.0,
             },
         },
+        corridor: Default::default(),
         recording_warning: None,
     };
     let recording = PathBuf::from(format!("run-{}.mcap", job.index));
