@@ -2,6 +2,7 @@
 
 use anyhow::Result;
 use clap::Args;
+use plant::experiments::arterial_bench;
 use plant::experiments::bench::{BenchOptions, bench as run_bench};
 use plant::launch::BadArgument;
 use shared::policy::Policy;
@@ -19,9 +20,25 @@ pub struct BenchArgs {
     /// Policy of the full runs: ego or coop.
     #[arg(long, default_value_t = Policy::Coop)]
     pub policy: Policy,
+    /// Instead: the example arterial (fleets/arterial.toml) to its end under both
+    /// policies, with its demand lasting `--demand-s`: speed, processes, memory.
+    #[arg(long, conflicts_with_all = ["cars", "reps", "sim_s", "policy"])]
+    pub arterial: bool,
+    /// With `--arterial`: how long the demand lasts (s).
+    #[arg(long, default_value_t = 1800.0, requires = "arterial")]
+    pub demand_s: f64,
 }
 
 pub fn bench(a: BenchArgs) -> Result<()> {
+    if a.arterial {
+        if !(a.demand_s.is_finite() && a.demand_s > 0.0) {
+            return Err(BadArgument("bench: --demand-s must be > 0".into()).into());
+        }
+        let report =
+            arterial_bench::bench(a.demand_s, &Policy::ALL, |what| eprintln!("bench: {what}"))?;
+        print!("{report}");
+        return Ok(());
+    }
     if a.cars.is_empty() || a.cars.contains(&0) || a.reps == 0 || a.sim_s <= 0.0 {
         return Err(BadArgument(
             "bench: --cars must list sizes > 0, --reps > 0, --sim-s > 0".into(),

@@ -1,5 +1,6 @@
 //! Experiments: many runs of the emulator and what they add up to.
 
+pub mod arterial_bench;
 pub mod bench;
 pub mod compare;
 pub mod fleetgen;
