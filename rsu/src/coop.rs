@@ -95,9 +95,12 @@ impl CoopPlanner {
                 .checked_sub(1)
                 .map_or(f64::NEG_INFINITY, |u| fleet.intersections[u].stop_line_m),
             registry: {
+                // Only automated cars are planned: a `cv`'s BSMs are heard, but a
+                // human drives it and takes no plan (an `hv` sends none).
                 let mut r: Vec<_> = fleet
                     .cars
                     .iter()
+                    .filter(|c| c.kind.is_cav())
                     .map(|c| (c.id, c.params.antenna_to_front_m, c.params.clone()))
                     .collect();
                 r.sort_by_key(|e| e.0);

@@ -26,12 +26,15 @@ use crate::signal::{Phase, PhaseState, SignalPlan};
 
 mod demand;
 mod intersection;
+mod kinds;
 mod params;
 
 pub use demand::{Arrivals, Flow, MAX_RELEASES, Release, flow_releases};
 use demand::{FlowFile, RawFlow};
 pub use intersection::{Intersection, MAX_INTERSECTION_ID};
 use intersection::{IntersectionFile, RawIntersection};
+use kinds::RawHuman;
+pub use kinds::{KindShares, VehicleKind};
 use params::RawParams;
 pub use params::VehicleParams;
 
@@ -56,6 +59,8 @@ pub struct Fleet {
     pub cars: Vec<Car>,
     /// Demand that releases cars during the run, in file order.
     pub flows: Vec<Flow>,
+    /// How the human drivers of `cv` and `hv` cars drive (`[human]`).
+    pub human: crate::driver::HumanParams,
 }
 
 /// The road: one axis through every intersection, the same lanes all along it. A
@@ -92,6 +97,8 @@ pub struct Car {
     pub enter_s: f64,
     /// The fleet's defaults with this car's overrides applied.
     pub params: VehicleParams,
+    /// What drives it (default: the run's policy, `cav`).
+    pub kind: VehicleKind,
 }
 
 impl Fleet {
@@ -136,6 +143,7 @@ impl Fleet {
                 distance_m: r.distance_m,
                 enter_s: r.t_s,
                 params: r.params,
+                kind: r.kind,
             })
             .collect();
         self.flows.clear();
@@ -186,6 +194,7 @@ impl Fleet {
                 distance_m: c.distance_m,
                 params: c.params.clone(),
                 flow: None,
+                kind: c.kind,
             })
             .collect();
         // Validation keeps every id below FIRST_RSU_ID, so this cannot overflow.
@@ -258,6 +267,8 @@ struct RawFleet {
     car: Option<Spanned<Vec<Spanned<RawCar>>>>,
     #[serde(default)]
     flow: Option<Vec<Spanned<RawFlow>>>,
+    #[serde(default)]
+    human: Option<RawHuman>,
 }
 
 #[derive(Deserialize)]
@@ -299,6 +310,8 @@ struct RawCar {
     #[serde(default)]
     enter_s: Option<Spanned<f64>>,
     #[serde(default)]
+    kind: Option<VehicleKind>,
+    #[serde(default)]
     overrides: Option<RawParams>,
 }
 
@@ -313,6 +326,8 @@ struct FleetFile {
     #[serde(skip_serializing_if = "Option::is_none")]
     signal: Option<SignalPlan>,
     vehicle_defaults: VehicleParams,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    human: Option<crate::driver::HumanParams>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     intersection: Vec<IntersectionFile>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -342,6 +357,8 @@ struct CarFile {
     distance_m: f64,
     #[serde(skip_serializing_if = "is_zero")]
     enter_s: f64,
+    #[serde(skip_serializing_if = "VehicleKind::is_cav")]
+    kind: VehicleKind,
     #[serde(skip_serializing_if = "Option::is_none")]
     overrides: Option<RawParams>,
 }
@@ -376,6 +393,7 @@ impl From<Fleet> for FleetFile {
                     speed_mps: c.speed_mps,
                     distance_m: c.distance_m,
                     enter_s: c.enter_s,
+                    kind: c.kind,
                     overrides: (overrides != RawParams::default()).then_some(overrides),
                 }
             })
@@ -401,6 +419,7 @@ impl From<Fleet> for FleetFile {
             },
             signal,
             vehicle_defaults: fleet.defaults,
+            human: (fleet.human != crate::driver::HumanParams::default()).then_some(fleet.human),
             intersection,
             car,
             flow,
@@ -425,12 +444,14 @@ impl Checker<'_> {
         let entry = raw.road.entry_distance_m.as_ref();
         let first_id = cars.iter().map(|c| u64::from(c.id) + 1).max().unwrap_or(1);
         let flows = self.flows(raw_flows, &road, entry, &defaults, cars.len(), first_id);
+        let human = self.human(raw.human.as_ref());
         Fleet {
             road,
             intersections,
             defaults,
             cars,
             flows,
+            human,
         }
     }
 
@@ -628,6 +649,7 @@ impl Checker<'_> {
                 distance_m: distance,
                 enter_s: enter_s.unwrap_or(0.0),
                 params,
+                kind: rc.kind.unwrap_or_default(),
             });
         }
         self.overlaps(raw_cars, &cars, &placed, road);

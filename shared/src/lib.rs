@@ -11,6 +11,7 @@
 
 pub mod arrival;
 pub mod channel;
+pub mod driver;
 pub mod dynamics;
 pub mod emissions;
 pub mod faults;

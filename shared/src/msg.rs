@@ -363,10 +363,13 @@ pub enum Mode {
     /// Coop-EAD: the reference's messages are late, but it is the car the radar sees
     /// ahead: following by Eq. 22 on the radar's measurement of it.
     RadarConsensus = 11,
+    /// A human drives (a `cv` or `hv` car): its car-following model
+    /// (`shared::driver`), no controller and no advice.
+    Human = 12,
 }
 
 impl Mode {
-    pub const ALL: [Mode; 12] = [
+    pub const ALL: [Mode; 13] = [
         Mode::Waiting,
         Mode::EcoApproach,
         Mode::GapControl,
@@ -379,6 +382,7 @@ impl Mode {
         Mode::StopAtLine,
         Mode::Halted,
         Mode::RadarConsensus,
+        Mode::Human,
     ];
 
     pub fn from_u8(v: u8) -> Option<Mode> {
@@ -400,6 +404,7 @@ impl Mode {
             Mode::StopAtLine => "stop_at_line",
             Mode::Halted => "halted",
             Mode::RadarConsensus => "radar_consensus",
+            Mode::Human => "human",
         }
     }
 }

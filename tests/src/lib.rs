@@ -74,6 +74,23 @@ pub fn run_with_timeout(mut cmd: Command, limit: Duration) -> Output {
     }
 }
 
+/// `fleets/corridor2.toml` (two signals, twelve cars at t = 0) with a flow that keeps
+/// cars coming for `demand_s` (700 veh/h/lane, Poisson), written into `dir`.
+pub fn corridor_with_demand(dir: &Path, demand_s: f64) -> PathBuf {
+    let text = std::fs::read_to_string(repo_root().join("fleets/corridor2.toml")).unwrap();
+    let text = text.replacen(
+        "lane_change_s = 3.0\n",
+        "lane_change_s = 3.0\nentry_distance_m = 300.0\n",
+        1,
+    ) + &format!(
+        "\n[[flow]]\nvehicles_per_hour = 700.0\nto_s = {demand_s:?}\nspeed_min_mps = 11.0\n\
+         speed_max_mps = 13.89\n"
+    );
+    let path = dir.join("demand.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
 pub fn repo_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .parent()

@@ -14,6 +14,11 @@ use serde_json::Value;
 const LIMIT: Duration = Duration::from_secs(300);
 
 fn accounts(args: &[&str], dir: &Path) -> Vec<Value> {
+    accounts_of(args, dir).0
+}
+
+/// The accounts of every process of the run, and the run's recording.
+fn accounts_of(args: &[&str], dir: &Path) -> (Vec<Value>, std::path::PathBuf) {
     let reports = dir.join(format!(
         "allocs-{}",
         args.join("-").replace(['/', '.'], "_")
@@ -33,7 +38,7 @@ fn accounts(args: &[&str], dir: &Path) -> Vec<Value> {
         .map(|e| serde_json::from_str(&std::fs::read_to_string(e.path()).unwrap()).unwrap())
         .collect();
     out.sort_by_key(|a| a["process"].as_str().unwrap().to_string());
-    out
+    (out, dir.join("run.mcap"))
 }
 
 fn assert_no_allocation_per_tick(args: &[&str]) {
@@ -84,4 +89,47 @@ fn no_lockstep_loop_allocates_per_tick_under_coop_ead_with_a_lossy_channel() {
         "--faults",
         faults.to_str().unwrap(),
     ]);
+}
+
+/// On a corridor with cars entering and leaving all through the run, no loop
+/// allocates but for the work of a car arriving or leaving: the plant around each
+/// car's spawn, entry and exit (two BSM periods each), each RSU when a car becomes its
+/// newcomer; no vehicle at all, also when it turns to the next intersection.
+#[test]
+fn cars_entering_and_leaving_a_corridor_allocate_only_per_event() {
+    let dir = tempfile::tempdir().unwrap();
+    let fleet = corridor_with_demand(dir.path(), 60.0);
+    let (all, recording) = accounts_of(
+        &[
+            "run",
+            fleet.to_str().unwrap(),
+            "--policy",
+            "coop",
+            "--seed",
+            "3",
+        ],
+        dir.path(),
+    );
+    let cars = metrics_json(&recording)["vehicles"]
+        .as_array()
+        .unwrap()
+        .len() as u64;
+    assert!(cars > 20, "{cars}");
+    // The plant, two RSUs and every car.
+    assert_eq!(all.len() as u64, cars + 3, "{all:?}");
+    for a in &all {
+        assert_eq!(a["allocating_ticks"], 0, "{a}");
+        assert_eq!(a["allocations"], 0, "{a}");
+        let excused = a["excused_ticks"].as_u64().unwrap();
+        let process = a["process"].as_str().unwrap();
+        if process == "plant" {
+            // Three events per car (spawn, entry, exit), 23 ticks each at most.
+            assert!(excused <= 3 * 23 * cars, "{a}");
+        } else if process.starts_with("rsu") {
+            // Replans when cars become newcomers or lose their slots: a few per car.
+            assert!(excused <= 4 * cars, "{a}");
+        } else {
+            assert_eq!(excused, 0, "{a}");
+        }
+    }
 }

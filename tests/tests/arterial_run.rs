@@ -317,21 +317,6 @@ fn a_two_signal_corridor_runs_both_policies_safely_and_the_second_rsu_plans_each
     assert!(svg.contains("position along the arterial (m)"));
 }
 
-/// The corridor with its twelve cars at t = 0 and a flow that keeps cars coming for a
-/// minute (700 veh/h/lane, Poisson).
-fn corridor_with_demand(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(corridor()).unwrap();
-    let text = text.replacen(
-        "lane_change_s = 3.0\n",
-        "lane_change_s = 3.0\nentry_distance_m = 300.0\n",
-        1,
-    ) + "\n[[flow]]\nvehicles_per_hour = 700.0\nto_s = 60.0\nspeed_min_mps = 11.0\n\
-         speed_max_mps = 13.89\n";
-    let path = dir.join("demand.toml");
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
 /// A delayed entry is counted as the referee recorded it, each car's trip starts at
 /// its entry, and every approach's longest queue is what the cars' sensing at that
 /// moment shows.
@@ -397,7 +382,7 @@ fn assert_entries_and_queues_agree(m: &Value, r: &Referee, out: &Path, what: &st
 #[test]
 fn cars_entering_over_time_are_processes_that_come_and_go() {
     let dir = tempfile::tempdir().unwrap();
-    let fleet = corridor_with_demand(dir.path());
+    let fleet = corridor_with_demand(dir.path(), 60.0);
     for policy in ["ego", "coop"] {
         let out = dir.path().join(format!("{policy}.mcap"));
         let mut c = plant();

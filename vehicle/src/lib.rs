@@ -6,11 +6,13 @@ pub mod coop;
 pub mod ego;
 pub mod envelope;
 pub mod gap;
+pub mod human;
 pub mod inbox;
 
 pub use coop::CoopController;
 pub use ego::EgoController;
 pub use envelope::{Envelope, OnboardMap};
+pub use human::HumanDriver;
 pub use inbox::Inbox;
 
 use shared::fleet::VehicleParams;

@@ -7,6 +7,7 @@ use clap::Parser;
 use shared::channel::{self, Channel, HoldBuffer};
 use shared::faults::FaultPlan;
 use shared::fleet::Fleet;
+use shared::fleet::VehicleKind;
 use shared::fleet::VehicleParams;
 use shared::msg::{
     AirBsm, Bsm, Command, Decision, Map, MsgClass, PlanEntry, Sensed, Spat, Tick, TxMeta,
@@ -14,7 +15,7 @@ use shared::msg::{
 use shared::policy::Policy;
 use shared::radio::{Heard, RadioReceiver};
 use transport::{Domain, Lockstep, Pub, Role, RunServices, RunSize, Sub, TickWait};
-use vehicle::{CoopController, EgoController, Envelope, Inbox, OnboardMap, bsm_of};
+use vehicle::{CoopController, EgoController, Envelope, HumanDriver, Inbox, OnboardMap, bsm_of};
 
 /// Counts heap allocations per thread, to check the lockstep loop allocates nothing
 /// per tick (`transport::alloc_count`).
@@ -26,6 +27,8 @@ static ALLOC: transport::alloc_count::CountingAlloc = transport::alloc_count::Co
 enum Controller {
     Ego(EgoController),
     Coop(CoopController),
+    /// A `cv` or `hv` car: a human drives, whatever the policy.
+    Human(HumanDriver),
 }
 
 #[derive(Parser, Debug)]
@@ -171,6 +174,8 @@ struct Obu {
     me: u32,
     seed: u64,
     params: VehicleParams,
+    /// Its radio and who drives it.
+    kind: VehicleKind,
     /// Sorted ids of the fleet's cars: who may send a BSM.
     fleet_ids: Vec<u32>,
     lanes: usize,
@@ -230,9 +235,20 @@ impl Obu {
             .collect();
         let bsm_period = shared::msg::bsm_period_ticks(args.step);
         let held = (max_latency_ticks / bsm_period + 2) as usize;
-        let controller = match args.policy {
-            Policy::Ego => Controller::Ego(EgoController::new(car.params.clone(), args.step)),
-            Policy::Coop => Controller::Coop(CoopController::new(
+        let controller = match (car.kind, args.policy) {
+            (VehicleKind::Cv | VehicleKind::Hv, _) => Controller::Human(HumanDriver::new(
+                fleet.human,
+                car.params.clone(),
+                fleet.road.speed_limit_mps,
+                args.step,
+                args.id,
+                args.seed,
+                route[0].stop_line_m,
+            )),
+            (VehicleKind::Cav, Policy::Ego) => {
+                Controller::Ego(EgoController::new(car.params.clone(), args.step))
+            }
+            (VehicleKind::Cav, Policy::Coop) => Controller::Coop(CoopController::new(
                 car.params.clone(),
                 args.step,
                 fleet.road.lane_change_s,
@@ -243,6 +259,7 @@ impl Obu {
             me: args.id,
             seed: args.seed,
             params: car.params.clone(),
+            kind: car.kind,
             fleet_ids,
             lanes: fleet.road.lanes.len(),
             bsm_period,
@@ -281,6 +298,10 @@ impl Obu {
             return Ok(Answer::NotYet);
         };
         self.read_air(k)?;
+        if !self.kind.has_radio() {
+            // No radio: what is on the air never reaches this car (nor its record).
+            self.drop_due_by(k);
+        }
         if !self.entered {
             self.entered = true;
             // What was sent before the tick before our entry is not on the air for
@@ -289,8 +310,10 @@ impl Obu {
                 self.drop_due_by(before);
             }
         }
-        self.decide(k, sensed.x_front_m - self.params.antenna_to_front_m)?;
-        self.deliver(k);
+        if self.kind.has_radio() {
+            self.decide(k, sensed.x_front_m - self.params.antenna_to_front_m)?;
+            self.deliver(k);
+        }
         self.follow_route(sensed.x_front_m);
         let (mut cmd, planned_arrival_s) = match &mut self.controller {
             Controller::Ego(c) => {
@@ -301,8 +324,12 @@ impl Obu {
                 let cmd = c.step(&sensed, &self.inbox);
                 (cmd, c.planned_arrival_s(&self.inbox))
             }
+            Controller::Human(h) => (h.step(&sensed), f64::NAN),
         };
-        self.envelope.apply(&sensed, &self.inbox, &mut cmd);
+        // The envelope is the automation's: a human drives without one.
+        if !matches!(self.controller, Controller::Human(_)) {
+            self.envelope.apply(&sensed, &self.inbox, &mut cmd);
+        }
         self.send(tick, &sensed, cmd, planned_arrival_s)?;
         Ok(Answer::Done {
             trip_over: sensed.finished == 1,
@@ -355,6 +382,7 @@ impl Obu {
         match &mut self.controller {
             Controller::Ego(c) => c.new_approach(),
             Controller::Coop(c) => c.new_approach(),
+            Controller::Human(h) => h.new_approach(self.route[next].stop_line_m),
         }
     }
 
@@ -446,7 +474,7 @@ impl Obu {
 
     /// The BSM every BSM period while the trip lasts, and the command for this tick.
     fn send(&mut self, tick: &Tick, sensed: &Sensed, cmd: Command, planned_s: f64) -> Result<()> {
-        if tick.k.is_multiple_of(self.bsm_period) && sensed.finished == 0 {
+        if self.kind.has_radio() && tick.k.is_multiple_of(self.bsm_period) && sensed.finished == 0 {
             self.msg_cnt += 1;
             let arrival = (planned_s, self.route[self.inbox.current()].id);
             let mut bsm = bsm_of(sensed, &self.params, self.msg_cnt, arrival);

@@ -1,7 +1,7 @@
 //! `plant fleet gen`: generated fleets for tests and experiments beyond the paper's.
 //! Deterministic in the seed: same arguments, same file.
 
-use shared::fleet::{Arrivals, Car, Fleet, Flow, Intersection, Road};
+use shared::fleet::{Arrivals, Car, Fleet, Flow, Intersection, KindShares, Road, VehicleKind};
 use shared::rng::SplitMix64;
 use shared::signal::{Phase, PhaseState, SignalPlan};
 
@@ -65,6 +65,7 @@ pub fn generate(opts: &GenOptions) -> Result<Fleet, String> {
             distance_m: d,
             enter_s: 0.0,
             params: base.defaults.clone(),
+            kind: VehicleKind::Cav,
         });
     }
     Ok(Fleet {
@@ -95,6 +96,7 @@ pub fn generate(opts: &GenOptions) -> Result<Fleet, String> {
         defaults: base.defaults.clone(),
         cars,
         flows: Vec::new(),
+        human: base.human,
     })
 }
 
@@ -228,7 +230,9 @@ pub fn corridor(opts: &CorridorOptions) -> Result<Fleet, String> {
             speed_max_mps: CORRIDOR_SPEED_LIMIT_MPS,
             min_headway_s: Flow::DEFAULT_MIN_HEADWAY_S,
             params: base.defaults.clone(),
+            kinds: KindShares::default(),
         }],
+        human: base.human,
         defaults: base.defaults,
         cars: Vec::new(),
     })

@@ -23,6 +23,8 @@ use crate::world::{EventKind, PlantEvent};
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct VehicleMetrics {
     pub id: u32,
+    /// Who drives it: `cav`, `cv` or `hv`.
+    pub kind: shared::fleet::VehicleKind,
     /// Lane at the start of the trip.
     pub lane: String,
     /// Lane the car crossed the stop line in (differs after a lane change).
@@ -77,7 +79,10 @@ pub struct Totals {
     pub crossed_first_green: u32,
     pub crossed_in_yellow: u32,
     pub collisions: u32,
+    /// By automated cars (`cav`): what our controllers must never do.
     pub red_light_violations: u32,
+    /// By human drivers (`cv`, `hv`), counted apart: a human model may run a red.
+    pub human_red_light_violations: u32,
     /// Times a car stood or crawled past the stop line for 10 s (blocking it).
     pub stalled_past_line: u32,
     pub min_gap_m: Option<f64>,
@@ -230,6 +235,7 @@ struct Pass {
     classes: Vec<EmissionClass>,
     collisions: u32,
     red: u32,
+    human_red: u32,
     stalled: u32,
     radio: RadioTally,
     /// Delivered receptions by latency in plant ticks (latencies are quantised to
@@ -275,6 +281,7 @@ impl Pass {
             classes,
             collisions: 0,
             red: 0,
+            human_red: 0,
             stalled: 0,
             radio: RadioTally::default(),
             latency_ticks: BTreeMap::new(),
@@ -383,6 +390,9 @@ impl Pass {
         let slot = self.index.get(&e.car).copied();
         match (&e.kind, slot) {
             (EventKind::Collision { .. }, _) => self.collisions += 1,
+            (EventKind::RedLightViolation { .. }, Some(i)) if !self.fleet.cars[i].kind.is_cav() => {
+                self.human_red += 1;
+            }
             (EventKind::RedLightViolation { .. }, _) => self.red += 1,
             (EventKind::StalledPastLine { .. }, _) => self.stalled += 1,
             (EventKind::TripFinished, Some(i)) => {
@@ -429,6 +439,7 @@ impl Pass {
             classes,
             collisions,
             red,
+            human_red,
             stalled,
             radio,
             latency_ticks,
@@ -449,6 +460,7 @@ impl Pass {
             .enumerate()
             .map(|(i, ((c, a), trip))| VehicleMetrics {
                 id: c.id,
+                kind: c.kind,
                 lane: fleet.road.lanes[c.lane].clone(),
                 cross_lane: a.cross_lane.and_then(|l| fleet.road.lanes.get(l).cloned()),
                 green_index: a.cross.and_then(|x| x.1),
@@ -472,7 +484,8 @@ impl Pass {
                 trip,
             })
             .collect();
-        let totals = totals_of(&vehicles, collisions, red, stalled);
+        let mut totals = totals_of(&vehicles, collisions, red, stalled);
+        totals.human_red_light_violations = human_red;
         let trips: Vec<Trip> = vehicles.iter().map(|v| v.trip.clone()).collect();
         let per_car: Vec<PerCar> = vehicles
             .iter()
@@ -670,6 +683,7 @@ fn totals_of(vehicles: &[VehicleMetrics], collisions: u32, red: u32, stalled: u3
         crossed_in_yellow: vehicles.iter().filter(|v| v.crossed_in_yellow).count() as u32,
         collisions,
         red_light_violations: red,
+        human_red_light_violations: 0,
         stalled_past_line: stalled,
         min_gap_m: vehicles.iter().filter_map(|v| v.min_gap_m).reduce(f64::min),
         energy_kj: mean(|v| v.energy_kj),
@@ -743,7 +757,10 @@ pub fn table(m: &Metrics) -> String {
         t.crossed_first_green,
         t.crossed_in_yellow,
         t.collisions,
-        t.red_light_violations,
+        match t.human_red_light_violations {
+            0 => t.red_light_violations.to_string(),
+            h => format!("{} (and {h} by human drivers)", t.red_light_violations),
+        },
         t.min_gap_m.map_or("-".into(), |g| format!("{g:.2} m")),
         t.max_speed_mps,
         t.max_abs_accel_mps2,

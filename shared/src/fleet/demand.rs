@@ -16,9 +16,13 @@
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
+use super::kinds::{KindShares, RawShares, VehicleKind};
 use super::{RawParams, Road, VehicleParams};
 use crate::input::{Bound, Checker};
-use crate::rng::{SplitMix64, counter_hash};
+use crate::rng::{SplitMix64, counter_hash, unit_f64};
+
+/// Salt of the kind draws' stream (`flow_releases`).
+const KIND_STREAM: u64 = 0x6b69_6e64; // "kind"
 
 /// The most vehicles one scenario may release: every process, port and buffer of a
 /// run is sized from it, and past this the machine is out of processes long before.
@@ -50,6 +54,8 @@ pub struct Flow {
     pub min_headway_s: f64,
     /// The fleet's defaults with the flow's overrides applied.
     pub params: VehicleParams,
+    /// Its shares of each kind of vehicle (default: every car a `cav`).
+    pub kinds: KindShares,
 }
 
 impl Flow {
@@ -84,6 +90,7 @@ pub struct Release {
     pub params: VehicleParams,
     /// Index of its `[[flow]]`, `None` for a `[[car]]`.
     pub flow: Option<usize>,
+    pub kind: VehicleKind,
 }
 
 impl Release {
@@ -107,8 +114,12 @@ pub fn flow_releases(flows: &[Flow], road: &Road, seed: u64, first_id: u32) -> V
                 wanted += exponential(&mut rng, mean_gap_s);
             }
             let mut last: Option<f64> = None;
+            let mut n: u64 = 0;
             while wanted < flow.to_s {
                 let t = last.map_or(wanted, |l| wanted.max(l + flow.min_headway_s));
+                // Its own counter-based draw: the kinds never move an arrival.
+                let u = unit_f64(counter_hash(&[seed, f as u64, lane as u64, n, KIND_STREAM]));
+                n += 1;
                 out.push(Release {
                     id: 0,
                     t_s: t,
@@ -118,6 +129,7 @@ pub fn flow_releases(flows: &[Flow], road: &Road, seed: u64, first_id: u32) -> V
                     distance_m: entry_m,
                     params: flow.params.clone(),
                     flow: Some(f),
+                    kind: flow.kinds.pick(u),
                 });
                 last = Some(t);
                 wanted += match flow.arrivals {
@@ -161,6 +173,8 @@ pub(super) struct RawFlow {
     #[serde(default)]
     min_headway_s: Option<Spanned<f64>>,
     #[serde(default)]
+    kinds: Option<RawShares>,
+    #[serde(default)]
     overrides: Option<RawParams>,
 }
 
@@ -175,6 +189,8 @@ pub(super) struct FlowFile {
     speed_min_mps: f64,
     speed_max_mps: f64,
     min_headway_s: f64,
+    #[serde(skip_serializing_if = "KindShares::all_cav")]
+    kinds: KindShares,
     #[serde(skip_serializing_if = "Option::is_none")]
     overrides: Option<RawParams>,
 }
@@ -195,6 +211,7 @@ impl FlowFile {
             speed_min_mps: flow.speed_min_mps,
             speed_max_mps: flow.speed_max_mps,
             min_headway_s: flow.min_headway_s,
+            kinds: flow.kinds,
             overrides: (overrides != RawParams::default()).then_some(overrides),
         }
     }
@@ -277,6 +294,7 @@ impl Checker<'_> {
                 speed_max_mps: *rf.speed_max_mps.get_ref(),
                 min_headway_s,
                 params,
+                kinds: self.kind_shares(rf.kinds.as_ref(), &key("kinds")),
             };
             // A Poisson flow can release more than its mean: bound it at four times.
             // (Valid inputs can still overflow to infinity, `to_s = 1e308`: that is

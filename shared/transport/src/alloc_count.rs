@@ -101,8 +101,10 @@ pub fn in_iceoryx2_publish<R>(f: impl FnOnce() -> R) -> R {
 /// Environment variable naming the folder where processes write their account.
 pub const REPORT_ENV: &str = "V2X_ALLOC_REPORT";
 
-/// Ticks before this one are start-up: buffers reach their working size while the
-/// first messages of every kind arrive (the first plan, SPaT, BSMs of every car).
+/// A loop's first this many ticks are its start-up: buffers reach their working size
+/// while the first messages of every kind arrive (the first plan, SPaT, BSMs of every
+/// car). Counted from the first tick the loop sees: a car entering during the run
+/// starts up when it enters.
 pub const WARMUP_TICKS: u64 = 100;
 
 /// A lockstep loop's allocations, tick by tick, after [`WARMUP_TICKS`].
@@ -114,6 +116,8 @@ pub struct TickAllocs {
     last_publish: u64,
     /// `V2X_ALLOC_TRACE`: print where the first this many allocations come from.
     trace: Option<u64>,
+    /// The first tick this loop saw.
+    first_k: Option<u64>,
     /// Allocations inside iceoryx2's publish on counted ticks (one per sample sent).
     pub iceoryx2_publish_allocations: u64,
     /// Ticks counted (after warm-up).
@@ -156,10 +160,11 @@ impl TickAllocs {
         let during = now.wrapping_sub(self.last).wrapping_sub(publish);
         self.last = now;
         self.last_publish = now_publish;
-        if k < WARMUP_TICKS {
+        let since_first = k - *self.first_k.get_or_insert(k);
+        if since_first < WARMUP_TICKS {
             return;
         }
-        if k == WARMUP_TICKS
+        if since_first == WARMUP_TICKS
             && let Some(n) = self.trace
         {
             let _ = TRACE_LEFT.try_with(|c| c.set(n));
@@ -216,6 +221,7 @@ mod tests {
             a.last = allocations().wrapping_sub(allocs);
             a.tick_done(k, excused);
         };
+        at(&mut a, 0, 3, false);
         at(&mut a, 5, 3, false);
         assert_eq!(a.ticks, 0, "warm-up is not counted");
         at(&mut a, WARMUP_TICKS, 0, false);
@@ -225,5 +231,13 @@ mod tests {
         assert_eq!((a.excused_ticks, a.excused_allocations), (1, 7));
         assert_eq!(a.first_allocating_k, Some(WARMUP_TICKS + 1));
         assert!(a.to_json().contains("\"allocating_ticks\":1"));
+        // A loop that starts late (a car entering during the run) warms up from its
+        // own first tick.
+        let mut late = TickAllocs::default();
+        at(&mut late, 5000, 9, false);
+        at(&mut late, 5000 + WARMUP_TICKS - 1, 9, false);
+        assert_eq!(late.ticks, 0);
+        at(&mut late, 5000 + WARMUP_TICKS, 1, false);
+        assert_eq!((late.ticks, late.allocations), (1, 1));
     }
 }

@@ -395,3 +395,80 @@ fn enter_s_is_a_time_at_or_after_the_start() {
     let f = Fleet::from_toml_str(&car("enter_s = 30.0"), FILE).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(f.cars[0].enter_s, 30.0);
 }
+
+/// A flow's kinds (issue 16): shares that add up to 1, drawn per car from their own
+/// stream, so that the arrivals are those of the same flow without kinds; they and
+/// the `[human]` driver survive writing the fleet back.
+#[test]
+fn a_flow_mixes_kinds_by_its_shares_without_moving_an_arrival() {
+    let mixed_text = ARTERIAL.replacen(
+        "speed_max_mps = 13.89\n",
+        "speed_max_mps = 13.89\nkinds = { cav = 0.4, cv = 0.2, hv = 0.4 }\n",
+        1,
+    ) + "\n[human]\nmodel = \"krauss\"\nsigma = 0.3\n";
+    let mixed = Fleet::from_toml_str(&mixed_text, FILE).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(mixed.human.model, crate::driver::Model::Krauss);
+    assert_eq!(mixed.human.sigma, 0.3);
+    assert_eq!(
+        mixed.human.accel_mps2, 2.6,
+        "Krauss's SUMO defaults under it"
+    );
+    let back = Fleet::from_toml_str(&toml::to_string(&mixed).unwrap(), FILE).unwrap();
+    assert_eq!(back, mixed);
+    let (plain, mixed) = (arterial().released(5), mixed.released(5));
+    assert_eq!(plain.cars.len(), mixed.cars.len());
+    for (p, m) in plain.cars.iter().zip(&mixed.cars) {
+        assert_eq!(
+            (p.id, p.enter_s, p.lane, p.speed_mps),
+            (m.id, m.enter_s, m.lane, m.speed_mps)
+        );
+        assert_eq!(p.kind, VehicleKind::Cav);
+    }
+    let n = mixed.cars.len() as f64;
+    for (kind, share) in [
+        (VehicleKind::Cav, 0.4),
+        (VehicleKind::Cv, 0.2),
+        (VehicleKind::Hv, 0.4),
+    ] {
+        let got = mixed.cars.iter().filter(|c| c.kind == kind).count() as f64;
+        let sigma = (n * share * (1.0 - share)).sqrt();
+        assert!(
+            (got - n * share).abs() < 4.0 * sigma,
+            "{kind:?}: {got} of {n}"
+        );
+    }
+    // The same seed, the same kinds.
+    let again = Fleet::from_toml_str(&mixed_text, FILE).unwrap();
+    assert_eq!(again.released(5), mixed);
+}
+
+#[test]
+fn kinds_and_drivers_that_cannot_be_are_refused_with_their_key() {
+    let flow_end = "speed_max_mps = 13.89\n";
+    assert_error(
+        flow_end,
+        "speed_max_mps = 13.89\nkinds = { cav = 0.5, hv = 0.4 }\n",
+        "flow[0].kinds",
+        "must add up to 1",
+    );
+    assert_error(
+        flow_end,
+        "speed_max_mps = 13.89\nkinds = { cav = 1.5, hv = -0.5 }\n",
+        "flow[0].kinds.cav",
+        "at most 1",
+    );
+    let with = |extra: &str| format!("{ARTERIAL}{extra}");
+    let e = error_of(&with("\n[human]\nsigma = 1.5\n"));
+    assert_eq!(e.key.as_deref(), Some("human.sigma"), "{e}");
+    let e = error_of(&with("\n[human]\nreaction_s = -1.0\n"));
+    assert_eq!(e.key.as_deref(), Some("human.reaction_s"), "{e}");
+    let e = error_of(&with("\n[human]\nmodel = \"gipps\"\n"));
+    assert!(
+        e.key.as_deref().is_some_and(|k| k.starts_with("human")),
+        "{e}"
+    );
+    let car =
+        "\n[[car]]\nid = 1\nlane = \"a\"\nspeed_mps = 10.0\ndistance_m = 100.0\nkind = \"robot\"\n";
+    let e = error_of(&with(car));
+    assert!(e.key.as_deref().is_some_and(|k| k.contains("kind")), "{e}");
+}

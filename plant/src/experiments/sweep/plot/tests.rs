@@ -48,6 +48,7 @@ fn totals(collisions: u32, min_gap_m: Option<f64>, energy_kj: f64, crossed: u32)
         crossed_in_yellow: 0,
         collisions,
         red_light_violations: 0,
+        human_red_light_violations: 0,
         stalled_past_line: 0,
         min_gap_m,
         energy_kj,
