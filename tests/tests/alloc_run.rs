@@ -92,9 +92,11 @@ fn no_lockstep_loop_allocates_per_tick_under_coop_ead_with_a_lossy_channel() {
 }
 
 /// On a corridor with cars entering and leaving all through the run, no loop
-/// allocates but for the work of a car arriving or leaving: the plant around each
-/// car's spawn, entry and exit (two BSM periods each), each RSU when a car becomes its
-/// newcomer; no vehicle at all, also when it turns to the next intersection.
+/// allocates but for the work of a car arriving or leaving: the plant while a car's
+/// process starts and its ports connect (from its spawn to two BSM periods after its
+/// entry) and two BSM periods after its exit, each RSU when a car becomes its
+/// newcomer; no vehicle at all, also when it turns to the next intersection (each
+/// after its own warm-up from its first tick).
 #[test]
 fn cars_entering_and_leaving_a_corridor_allocate_only_per_event() {
     let dir = tempfile::tempdir().unwrap();
@@ -123,8 +125,12 @@ fn cars_entering_and_leaving_a_corridor_allocate_only_per_event() {
         let excused = a["excused_ticks"].as_u64().unwrap();
         let process = a["process"].as_str().unwrap();
         if process == "plant" {
-            // Three events per car (spawn, entry, exit), 23 ticks each at most.
-            assert!(excused <= 3 * 23 * cars, "{a}");
+            // From a car's spawn to two BSM periods after its entry (its process
+            // starting, the plant's ports connecting to it), and two after its exit:
+            // a bounded amount of work per car.
+            let per_car = a["excused_allocations"].as_u64().unwrap() as f64 / cars as f64;
+            assert!(per_car < 300.0, "{per_car} allocations per car: {a}");
+            assert!(excused > 0, "{a}");
         } else if process.starts_with("rsu") {
             // Replans when cars become newcomers or lose their slots: a few per car.
             assert!(excused <= 4 * cars, "{a}");

@@ -364,6 +364,12 @@ impl Lockstep {
                 self.children.spawn_vehicle(i, self.ids[i])?;
                 self.excused_until_k = k + 2 * self.bsm_period + 2;
             }
+            if self.children.spawned(i) && !on_road {
+                // Its process is starting: the plant's ports connect to its ports
+                // whenever they appear (iceoryx2 allocates then), which is work of
+                // the car's arrival, not of the tick.
+                self.excused_until_k = self.excused_until_k.max(k);
+            }
             let may_enter_now = on_road || crate::world::entry_tick(enter_s, step_s) <= k + 1;
             if may_enter_now
                 && !self.children.connected(i)
