@@ -343,11 +343,14 @@ impl Lockstep {
     }
 
     /// Cars entering during the run: each one's process starts `SPAWN_AHEAD_S` of sim
-    /// time before its entry. Before the tick its car may enter at the end of (the
-    /// world admits it where its spot is clear), the plant waits until the process
-    /// has every port (`RunServices::vehicle_connected`): what is sent in that tick,
-    /// the car hears on entering, whichever process ran first. From the tick its car
-    /// is on the road it is awaited like any other. Starting a process allocates:
+    /// time before its entry if its entry spot is clear then, else on the first tick
+    /// it is (a car held back by a queue reaching the road's start has no process
+    /// until the queue lets it in: the processes alive are the cars on the road and
+    /// the few about to be). Before the tick its car may enter at the end of, the
+    /// plant waits until the process has every port (`RunServices::vehicle_connected`)
+    /// and then tells the world the car is ready: what is sent in that tick, the car
+    /// hears on entering, whichever process ran first. From the tick its car is on
+    /// the road it is awaited like any other. Starting a process allocates:
     /// per-event work.
     fn admit_entering(&mut self, k: u64) -> Result<Barrier> {
         let step_s = self.world.step_s;
@@ -360,7 +363,10 @@ impl Lockstep {
                 Presence::Waiting { enter_s, .. } => (false, enter_s),
                 _ => (true, 0.0),
             };
-            if !self.children.spawned(i) && enter_s <= k as f64 * step_s + SPAWN_AHEAD_S {
+            if !self.children.spawned(i)
+                && enter_s <= k as f64 * step_s + SPAWN_AHEAD_S
+                && self.world.entry_clear(i)
+            {
                 self.children.spawn_vehicle(i, self.ids[i])?;
                 self.excused_until_k = k + 2 * self.bsm_period + 2;
             }
@@ -371,11 +377,11 @@ impl Lockstep {
                 self.excused_until_k = self.excused_until_k.max(k);
             }
             let may_enter_now = on_road || crate::world::entry_tick(enter_s, step_s) <= k + 1;
-            if may_enter_now
-                && !self.children.connected(i)
-                && let Barrier::Aborted = self.wait_connected(k, i)?
-            {
-                return Ok(Barrier::Aborted);
+            if may_enter_now && self.children.spawned(i) && !self.children.connected(i) {
+                if let Barrier::Aborted = self.wait_connected(k, i)? {
+                    return Ok(Barrier::Aborted);
+                }
+                self.world.set_ready(i);
             }
             if on_road {
                 self.slots[i].trip = Trip::OnRoad;

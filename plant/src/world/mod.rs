@@ -43,10 +43,12 @@ pub struct CarTruth {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Presence {
     /// Not yet: it enters at `enter_s`, or later once its entry spot is clear
-    /// (`delayed` once it was due and was not).
+    /// (`delayed` once it was due and was not), and only once the launcher said its
+    /// process is `ready` for it.
     Waiting {
         enter_s: f64,
         delayed: bool,
+        ready: bool,
     },
     OnRoad,
     /// Its trip is over; it has left.
@@ -253,6 +255,7 @@ impl World {
                         Presence::Waiting {
                             enter_s: c.enter_s,
                             delayed: false,
+                            ready: false,
                         }
                     } else {
                         Presence::OnRoad
@@ -500,28 +503,46 @@ impl World {
         self.check_collisions(k, events);
     }
 
+    /// Whether car `i`'s entry spot in its lane is clear now (`ENTRY_GAP_S`).
+    pub fn entry_clear(&self, i: usize) -> bool {
+        let c = &self.cars[i];
+        let len = c.params.length_m();
+        self.cars.iter().all(|o| {
+            !o.occupies(c.lane)
+                || o.rear_m() >= c.x_front_m + entry_gap_m(c, o)
+                || o.x_front_m <= c.x_front_m - len - o.params.d_safe_m
+        })
+    }
+
+    /// The launcher has car `i`'s process ready: the car may enter from now on.
+    pub fn set_ready(&mut self, i: usize) {
+        if let Presence::Waiting { ready, .. } = &mut self.cars[i].presence {
+            *ready = true;
+        }
+    }
+
     /// Cars whose entry time has come by tick `k + 1` enter, each where its entry
-    /// spot in its lane is clear (`ENTRY_GAP_S`); the others wait, and enter later.
+    /// spot in its lane is clear (`ENTRY_GAP_S`) and its process ready; the others
+    /// wait, and enter later.
     fn admit_entries(&mut self, k: u64, events: &mut Vec<PlantEvent>) {
         let dt = self.step_s;
         let now_s = (k + 1) as f64 * dt;
         for i in 0..self.cars.len() {
-            let Presence::Waiting { enter_s, delayed } = self.cars[i].presence else {
+            let Presence::Waiting {
+                enter_s,
+                delayed,
+                ready,
+            } = self.cars[i].presence
+            else {
                 continue;
             };
             let due_s = entry_tick(enter_s, dt) as f64 * dt;
             if due_s > now_s + 1e-9 {
                 continue;
             }
-            let c = &self.cars[i];
-            let len = c.params.length_m();
-            let clear = self.cars.iter().all(|o| {
-                !o.occupies(c.lane)
-                    || o.rear_m() >= c.x_front_m + entry_gap_m(c, o)
-                    || o.x_front_m <= c.x_front_m - len - o.params.d_safe_m
-            });
+            let clear = self.entry_clear(i);
             let c = &mut self.cars[i];
-            if clear {
+            if clear && ready {
                 c.presence = Presence::OnRoad;
                 events.push(PlantEvent {
                     k,
@@ -534,6 +555,7 @@ impl World {
                 c.presence = Presence::Waiting {
                     enter_s,
                     delayed: true,
+                    ready,
                 };
             }
         }

@@ -137,6 +137,8 @@ fn a_later_car_enters_on_its_tick_and_waits_for_a_clear_spot() {
     fleet.cars[0].speed_mps = 0.0;
     let mut w = World::new(&fleet, 0.01);
     assert!(!w.cars[1].on_road() && !w.all_finished());
+    assert!(!w.entry_clear(1), "car 1 stands on its spot");
+    w.set_ready(1);
     let mut ev = Vec::new();
     let mut entered = None;
     for k in 0..2000 {
@@ -177,9 +179,19 @@ fn a_later_car_enters_on_its_tick_and_waits_for_a_clear_spot() {
     let mut w = World::new(&fleet, 0.01);
     let mut ev = Vec::new();
     for k in 0..40 {
+        // Its process is ready from tick 20 on: not before, it could not enter.
+        if k == 20 {
+            w.set_ready(0);
+        }
         w.step(k, &cmds(&w, 0.0), &mut ev);
         let on = w.cars[0].on_road();
         assert_eq!(on, k + 1 >= 30, "tick {k}");
+    }
+    // A car whose process is not ready never enters, its spot clear or not.
+    let mut w = World::new(&fleet, 0.01);
+    for k in 0..100 {
+        w.step(k, &cmds(&w, 0.0), &mut ev);
+        assert!(!w.cars[0].on_road() && w.entry_clear(0));
     }
     assert!(
         ev.iter()
