@@ -144,6 +144,8 @@ pub fn bench(demand_s: f64, policies: &[Policy], mut progress: impl FnMut(&str))
     let dir = std::env::temp_dir().join(format!("v2x-bench-arterial-{}", std::process::id()));
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let fleet = example(demand_s)?;
+    // The runs use seed 0 (`RunOptions::new`).
+    let released = fleet.clone().released(0).cars.len();
     let mut report = String::new();
     let _ = writeln!(
         report,
@@ -154,9 +156,9 @@ pub fn bench(demand_s: f64, policies: &[Policy], mut progress: impl FnMut(&str))
     );
     let _ = writeln!(
         report,
-        "| policy | vehicles | alive at most | sim s | sim s / wall s | wall s | peak memory, all processes: PSS / RSS sum (MB) | plant peak RSS so far (MB) | recording (MB) |"
+        "| policy | vehicles released / started | trips unfinished at the end | alive at most | sim s | sim s / wall s | wall s | peak memory, all processes: PSS / RSS sum (MB) | plant peak RSS so far (MB) | recording (MB) |"
     );
-    let _ = writeln!(report, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(report, "|---|---|---|---|---|---|---|---|---|---|");
     for &policy in policies {
         progress(&format!("the arterial, {policy}, {demand_s} s of demand"));
         let out = dir.join(format!("arterial-{policy}.mcap"));
@@ -169,9 +171,17 @@ pub fn bench(demand_s: f64, policies: &[Policy], mut progress: impl FnMut(&str))
         let wall_s = t0.elapsed().as_secs_f64();
         let peak = sampler.peak();
         let r = r?;
-        if let Some(stopped) = r.ending.stopped() {
-            return Err(stopped.into());
-        }
+        // A policy that cannot keep up with the demand reaches the run's time limit
+        // with trips unfinished: still a measure of speed and memory, reported so.
+        let unfinished = match r.ending {
+            crate::launch::Ending::Complete => 0,
+            crate::launch::Ending::Unfinished { cars, .. } => cars,
+            other => {
+                return Err(other
+                    .stopped()
+                    .map_or_else(|| anyhow!("stopped"), Into::into));
+            }
+        };
         let (vehicles, alive) = vehicle_lives(&r.manifest)?;
         let loop_s: f64 = r.tick_wall_s.iter().sum();
         let sim_s = r.tick_wall_s.len() as f64 * 0.01;
@@ -180,7 +190,7 @@ pub fn bench(demand_s: f64, policies: &[Policy], mut progress: impl FnMut(&str))
         let _ = std::fs::remove_file(&r.manifest);
         let _ = writeln!(
             report,
-            "| {policy} | {vehicles} | {alive} | {sim_s:.1} | {:.1} | {wall_s:.0} | {:.0} / {:.0} | {:.1} | {mb:.0} |",
+            "| {policy} | {released} / {vehicles} | {unfinished} | {alive} | {sim_s:.1} | {:.1} | {wall_s:.0} | {:.0} / {:.0} | {:.1} | {mb:.0} |",
             sim_s / loop_s.max(1e-9),
             peak.pss_mb,
             peak.rss_mb,
