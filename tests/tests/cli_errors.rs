@@ -143,6 +143,54 @@ fn missing_fleet_file_and_bad_arguments_are_exit_2() {
     assert_eq!(out.status.code(), Some(2));
 }
 
+/// A corridor that cannot be (`plant fleet gen --intersections`) is exit 2 naming the
+/// option, and writes no file; a good one writes a fleet `plant run` accepts.
+#[test]
+fn a_generated_corridor_is_checked_before_it_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("corridor.toml");
+    for (args, named) in [
+        (&["--intersections", "0"][..], "--intersections"),
+        (&["--intersections", "65"][..], "--intersections"),
+        (
+            &["--intersections", "3", "--block-m", "20"][..],
+            "--block-m",
+        ),
+        (&["--intersections", "3", "--flow=-5"][..], "--flow"),
+        (
+            &[
+                "--intersections",
+                "3",
+                "--flow",
+                "2000",
+                "--duration",
+                "100000",
+            ][..],
+            "100000",
+        ),
+    ] {
+        let mut c = plant();
+        c.args(["fleet", "gen"]).args(args).arg("--out").arg(&out);
+        let o = run_with_timeout(c, Duration::from_secs(30));
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(named), "{args:?}: {stderr}");
+        assert!(!out.exists(), "{args:?} wrote a file");
+    }
+    let mut c = plant();
+    c.args(["fleet", "gen", "--intersections", "3", "--block-m", "300"])
+        .arg("--out")
+        .arg(&out);
+    assert!(
+        run_with_timeout(c, Duration::from_secs(30))
+            .status
+            .success()
+    );
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(text.matches("[[intersection]]").count(), 3);
+    assert!(text.contains("stop_line_m = 600.0"), "{text}");
+}
+
 #[test]
 fn a_file_that_is_not_mcap_is_exit_2() {
     let dir = tempfile::tempdir().unwrap();

@@ -33,6 +33,12 @@ impl Domain {
         config
             .global
             .set_root_path(&Path::new(root.as_bytes()).map_err(|e| cfg_err(detail(e)))?);
+        // A node going out of scope does not clean up after dead nodes: a child killed
+        // while it was still creating a port leaves a connection half made, and
+        // iceoryx2's clean-up then waits for it to be finished, for ever (the plant
+        // hung so in about one start-up timeout of ten). The domain is the run's alone
+        // and the launcher removes all of it when the run ends (`remove_domain_files`).
+        config.global.node.cleanup_dead_nodes_on_destruction = false;
         Ok(Self {
             run_id: run_id.to_string(),
             config,
