@@ -74,23 +74,7 @@ pub fn generate(opts: &GenOptions) -> Result<Fleet, String> {
             ..base.road.clone()
         },
         intersections: vec![Intersection {
-            signal: SignalPlan {
-                offset_s: 0.0,
-                phases: vec![
-                    Phase {
-                        state: PhaseState::Red,
-                        duration_s: opts.red_s,
-                    },
-                    Phase {
-                        state: PhaseState::Green,
-                        duration_s: opts.green_s,
-                    },
-                    Phase {
-                        state: PhaseState::Yellow,
-                        duration_s: opts.yellow_s,
-                    },
-                ],
-            },
+            signal: fixed_time(opts.red_s, opts.green_s, opts.yellow_s, 0.0),
             ..base.first().clone()
         }],
         defaults: base.defaults.clone(),
@@ -109,6 +93,19 @@ pub fn to_toml(fleet: &Fleet, opts: &GenOptions) -> Result<String, String> {
     );
     Fleet::from_toml_str(&text, "<generated fleet>").map_err(|e| e.to_string())?;
     Ok(text)
+}
+
+/// A fixed-time plan of red, green and yellow from `offset_s` (both generators').
+fn fixed_time(red_s: f64, green_s: f64, yellow_s: f64, offset_s: f64) -> SignalPlan {
+    let phase = |state, duration_s| Phase { state, duration_s };
+    SignalPlan {
+        offset_s,
+        phases: vec![
+            phase(PhaseState::Red, red_s),
+            phase(PhaseState::Green, green_s),
+            phase(PhaseState::Yellow, yellow_s),
+        ],
+    }
 }
 
 /// A generated corridor: `intersections` fixed-time signals `block_m` apart, offsets
@@ -175,23 +172,7 @@ pub fn corridor(opts: &CorridorOptions) -> Result<Fleet, String> {
         return Err("--flow and --duration must be positive".into());
     }
     let base = Fleet::paper();
-    let plan = |offset_s: f64| SignalPlan {
-        offset_s,
-        phases: vec![
-            Phase {
-                state: PhaseState::Red,
-                duration_s: opts.red_s,
-            },
-            Phase {
-                state: PhaseState::Green,
-                duration_s: opts.green_s,
-            },
-            Phase {
-                state: PhaseState::Yellow,
-                duration_s: opts.yellow_s,
-            },
-        ],
-    };
+    let plan = |offset_s: f64| fixed_time(opts.red_s, opts.green_s, opts.yellow_s, offset_s);
     let cycle_s = opts.red_s + opts.green_s + opts.yellow_s;
     let intersections = (0..opts.intersections)
         .map(|i| {

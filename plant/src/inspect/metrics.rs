@@ -654,8 +654,8 @@ fn sensed(
     }
 }
 
-/// Below this speed a car counts as standing.
-const STANDSTILL_MPS: f64 = 0.1;
+/// Below this speed a car counts as standing (the queues' halting speed too).
+const STANDSTILL_MPS: f64 = crate::inspect::corridor::HALTING_MPS;
 
 /// The `q` quantile of a histogram (nearest rank, as `percentile`).
 fn percentile_ticks(hist: &BTreeMap<u64, u64>, q: f64) -> u64 {
