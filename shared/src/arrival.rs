@@ -227,9 +227,40 @@ pub fn stopping_distance_m(v_mps: f64, d_max_mps2: f64) -> f64 {
     v_mps * v_mps / (2.0 * d_max_mps2) + 1.0
 }
 
+/// Distance (m) a car at `v_mps` with acceleration `accel_mps2` covers until it
+/// stands if it brakes as hard as it can from now: its deceleration ramps from where
+/// it is to `d_max` at the jerk bound (the plant's bounds). Integrated in 50 ms steps
+/// (exact for the ramp's piecewise-linear speed up to a step's rounding).
+pub fn braking_distance_m(v_mps: f64, accel_mps2: f64, d_max_mps2: f64, jerk_mps3: f64) -> f64 {
+    const DT_S: f64 = 0.05;
+    let (mut v, mut a, mut d) = (v_mps.max(0.0), accel_mps2.min(d_max_mps2.abs()), 0.0);
+    let mut t = 0.0;
+    while v > 0.0 && t < 120.0 {
+        a = (a - jerk_mps3 * DT_S).max(-d_max_mps2);
+        let v_next = (v + a * DT_S).max(0.0);
+        d += 0.5 * (v + v_next) * DT_S;
+        v = v_next;
+        t += DT_S;
+    }
+    d
+}
+
 #[cfg(test)]
 mod commit_tests {
     use super::*;
+
+    /// Already at full braking the distance is v^2 / 2d; a car still accelerating
+    /// needs more, the more so the lower its jerk bound.
+    #[test]
+    fn braking_distance_counts_the_jerk_ramp() {
+        let full = braking_distance_m(14.0, -3.5, 3.5, 2.0);
+        assert!((full - 14.0 * 14.0 / 7.0).abs() < 0.5, "{full}");
+        let ramp = braking_distance_m(14.0, 1.0, 3.5, 2.0);
+        // Half a second still accelerating, then 1.75 s of the ramp to full braking.
+        assert!(ramp > full + 14.0, "{ramp} vs {full}");
+        assert!(braking_distance_m(14.0, 1.0, 3.5, 20.0) < ramp);
+        assert_eq!(braking_distance_m(0.0, -1.0, 3.5, 2.0), 0.0);
+    }
 
     #[test]
     fn committed_means_moving_and_unable_to_stop_before_the_line() {

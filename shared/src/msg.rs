@@ -51,8 +51,10 @@ pub struct Sensed {
     pub finished: u8,
     /// 1 when the radar sees a car ahead in the lane (then `gap_m`, `rel_speed_mps` hold).
     pub has_lead: u8,
-    /// Blind-spot sensors: bit 0 set when a car is beside us (within
-    /// `BLIND_SPOT_M` of our body) in lane - 1, bit 1 in lane + 1.
+    /// Blind-spot and lane-change-aid sensors: bit 0 set when a car in lane - 1 is
+    /// beside us (within `BLIND_SPOT_M` of our body) or closes in on us from behind
+    /// (`LANE_CHANGE_AID_TTC_S`, `LANE_CHANGE_AID_RANGE_M`), bit 1 the same in
+    /// lane + 1.
     pub blind_spot: u8,
     /// Camera: the state of the signal head (`PhaseState::code`) while the stop line
     /// is ahead within `SIGNAL_CAMERA_RANGE_M`; 0 when none is in view.
@@ -81,6 +83,15 @@ pub struct Sensed {
 
 /// Reach of the blind-spot sensors ahead of the front and behind the rear bumper (m).
 pub const BLIND_SPOT_M: f64 = 10.0;
+
+/// The lane-change decision aid's closing-vehicle warning (ISO 17387:2008, Lane
+/// Change Decision Aid Systems): a car approaching in the adjacent lane from behind
+/// sets the blind-spot bit while it would reach our rear within this time at its
+/// closing speed (s) ...
+pub const LANE_CHANGE_AID_TTC_S: f64 = 3.5;
+/// ... and is within this range behind our rear bumper (m: a Type III system's rear
+/// coverage, for closing speeds up to 20 m/s).
+pub const LANE_CHANGE_AID_RANGE_M: f64 = 70.0;
 
 /// Range of the forward camera that reads the signal head (m, front bumper to stop
 /// line): traffic-light recognition is reliable to about 100 m.
@@ -447,10 +458,14 @@ pub enum ModeReason {
     /// of the two missed a replan): no formation across two plans, driving as ACC
     /// until they agree.
     PlanMismatch = 11,
+    /// Coop-EAD: the radar sees a car between us and the reference that no plan
+    /// holds (a human's, or one no BSM tells of): the string breaks here, and the car
+    /// drives as ACC behind it until the radar's car ahead is the reference again.
+    UnplannedCarAhead = 12,
 }
 
 impl ModeReason {
-    pub const ALL: [ModeReason; 12] = [
+    pub const ALL: [ModeReason; 13] = [
         ModeReason::Nominal,
         ModeReason::NoPlan,
         ModeReason::ReferenceStale,
@@ -463,6 +478,7 @@ impl ModeReason {
         ModeReason::RadarGap,
         ModeReason::V2vSilent,
         ModeReason::PlanMismatch,
+        ModeReason::UnplannedCarAhead,
     ];
 
     pub fn from_u8(v: u8) -> Option<ModeReason> {
@@ -483,6 +499,7 @@ impl ModeReason {
             ModeReason::RadarGap => "radar_gap",
             ModeReason::V2vSilent => "v2v_silent",
             ModeReason::PlanMismatch => "plan_mismatch",
+            ModeReason::UnplannedCarAhead => "unplanned_car_ahead",
         }
     }
 }

@@ -195,7 +195,7 @@ impl CoopController {
                 _ => 0.0,
             };
             let ctx = SafetyContext {
-                gap: GapPolicy::coop(),
+                gap: self.gap_policy(s, inbox, Some(plan), cmd.mode),
                 step_s: self.step_s,
                 v_lim_mps: v_lim,
                 d_m,
@@ -315,7 +315,7 @@ impl CoopController {
             None => 0.0,
         };
         let ctx = SafetyContext {
-            gap: GapPolicy::coop(),
+            gap: self.gap_policy(s, inbox, Some(&plan), cmd.mode),
             step_s: self.step_s,
             v_lim_mps: v_lim,
             d_m,
@@ -323,6 +323,26 @@ impl CoopController {
         };
         cmd.accel_mps2 = crate::safe_accel(a, &mut cmd.mode, s, &self.params, &ctx);
         cmd
+    }
+
+    /// How the radar gap cap stands back from the car ahead: at the string's short
+    /// gap behind a car a plan holds, at Ego-EAD's behind one none does (a human's
+    /// brakes are announced by no BSM and planned by no RSU: behind a legacy car at
+    /// the string gap, 6 m at 13 m/s, a Coop-EAD car braked in full for 5 s).
+    /// A car that follows the radar's car as its reference (`RadarConsensus`) keeps
+    /// the string gap to it.
+    fn gap_policy(
+        &self,
+        s: &Sensed,
+        inbox: &Inbox,
+        plan: Option<&PlanEntry>,
+        mode: u8,
+    ) -> GapPolicy {
+        if mode != Mode::RadarConsensus as u8 && self.radar_car_is_unplanned(s, inbox, plan) {
+            GapPolicy::ego(self.params.headway_ego_s)
+        } else {
+            GapPolicy::coop()
+        }
     }
 
     /// Drive as Ego-EAD (its eco-approach from SPaT, its radar gap at the Ego-EAD
@@ -372,7 +392,7 @@ impl CoopController {
     }
 
     /// Some car's BSM heard within the extrapolation limit: the radio is not deaf.
-    fn hears_the_road(&self, s: &Sensed, inbox: &Inbox) -> bool {
+    pub(super) fn hears_the_road(&self, s: &Sensed, inbox: &Inbox) -> bool {
         inbox
             .bsms()
             .iter()
@@ -573,6 +593,8 @@ impl CoopController {
     }
 }
 
+#[cfg(test)]
+mod mixed_tests;
 mod reference;
 #[cfg(test)]
 mod tests;

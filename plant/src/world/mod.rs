@@ -10,7 +10,7 @@
 use serde::{Deserialize, Serialize};
 use shared::dynamics;
 use shared::fleet::{Fleet, VehicleParams};
-use shared::msg::{BLIND_SPOT_M, Command, Sensed};
+use shared::msg::{BLIND_SPOT_M, Command, LANE_CHANGE_AID_RANGE_M, LANE_CHANGE_AID_TTC_S, Sensed};
 use shared::signal::{PhaseState, SignalPlan};
 
 /// One car's true state.
@@ -335,24 +335,49 @@ impl World {
         }
     }
 
-    /// The on-board sensing of car `i` at tick `k`: own state, and the radar's
-    /// nearest car ahead in every lane the car occupies.
+    /// The on-board sensing of car `i` at tick `k`: own state, and the radar's car
+    /// ahead. A car changing lanes is in both lanes, and has a car ahead in each:
+    /// the radar reports the one that leaves it less room to brake (the nearer one's
+    /// rear can be further away once both stand). Reporting the nearer one, a car
+    /// that merged behind a car braking hard in its new lane was blind to it, and
+    /// ran into it.
     pub fn sensed(&self, i: usize, k: u64) -> Sensed {
         let c = &self.cars[i];
-        let mut lead: Option<(f64, f64, f64)> = None;
+        // The nearest car ahead in the car's lane, and in the lane it is leaving.
+        let mut nearest: [Option<(f64, usize)>; 2] = [None, None];
         for (j, o) in self.cars.iter().enumerate() {
-            if j == i || !o.on_road() || !c.on_road() {
+            if j == i || !o.on_road() || !c.on_road() || o.x_front_m <= c.x_front_m {
                 continue;
             }
-            let shares = o.occupies(c.lane) || (c.changing_lane() && o.occupies(c.from_lane));
-            if !shares || o.x_front_m <= c.x_front_m {
+            let slot = if o.occupies(c.lane) {
+                0
+            } else if c.changing_lane() && o.occupies(c.from_lane) {
+                1
+            } else {
                 continue;
-            }
+            };
             let gap = o.rear_m() - c.x_front_m;
-            if lead.is_none_or(|(g, _, _)| gap < g) {
-                lead = Some((gap, o.speed_mps - c.speed_mps, o.accel_mps2));
+            if nearest[slot].is_none_or(|(g, _)| gap < g) {
+                nearest[slot] = Some((gap, j));
             }
         }
+        let room_m = |&(gap, j): &(f64, usize)| {
+            let o = &self.cars[j];
+            gap + shared::arrival::braking_distance_m(
+                o.speed_mps,
+                o.accel_mps2,
+                o.params.d_max_mps2,
+                o.params.jerk_max_mps3,
+            )
+        };
+        let lead = match nearest {
+            [Some(a), Some(b)] => Some(if room_m(&b) < room_m(&a) { b } else { a }),
+            [a, b] => a.or(b),
+        }
+        .map(|(gap, j)| {
+            let o = &self.cars[j];
+            (gap, o.speed_mps - c.speed_mps, o.accel_mps2)
+        });
         let mut blind_spot = 0u8;
         for o in self
             .cars
@@ -361,7 +386,16 @@ impl World {
         {
             let beside =
                 o.x_front_m > c.rear_m() - BLIND_SPOT_M && o.rear_m() < c.x_front_m + BLIND_SPOT_M;
-            if !beside {
+            // The lane-change aid: a car closing in from behind. Without it, a car
+            // that changed lanes at 3 m/s, its blind spot clear, did so 10 m before a
+            // legacy car at 11 m/s that no BSM told of, which ran into it.
+            let behind_m = c.rear_m() - o.x_front_m;
+            let closing_mps = o.speed_mps - c.speed_mps;
+            let closing_in = behind_m > 0.0
+                && behind_m <= LANE_CHANGE_AID_RANGE_M
+                && closing_mps > 0.0
+                && behind_m <= closing_mps * LANE_CHANGE_AID_TTC_S;
+            if !beside && !closing_in {
                 continue;
             }
             if c.lane > 0 && o.occupies(c.lane - 1) {

@@ -38,6 +38,18 @@ impl CoopController {
                     ModeReason::PlanMismatch,
                 ));
             }
+            // A car nobody planned is between us and the reference (a human's):
+            // Eq. 22 would close on the reference through it. The string breaks
+            // here; ACC behind the car the radar sees, until it is the reference.
+            Some(b) if self.unplanned_car_ahead(s, inbox, plan, b) => {
+                self.leader = None;
+                return Follow::Instead(self.fallback(
+                    s,
+                    inbox,
+                    Some(Mode::Acc),
+                    ModeReason::UnplannedCarAhead,
+                ));
+            }
             Some(b) if self.age_s(s, b) <= REFERENCE_TIMEOUT_S => self.consensus_accel(s, plan, b),
             // Late, but the car the radar sees ahead is the reference: Eq. 22
             // on the radar's measurement of it, which has no age (graceful
@@ -99,6 +111,91 @@ impl CoopController {
             && plan.predecessor_arrival_s.is_finite()
             && (b.planned_arrival_s - plan.predecessor_arrival_s).abs() > PLAN_MISMATCH_S
             && self.age_s(s, b) <= EXTRAPOLATION_LIMIT_S
+    }
+
+    /// Whether the radar's car ahead in our lane is nearer than the reference's rear
+    /// (extrapolated from its fresh BSM) by more than the radar match allows, and is
+    /// no car the plan holds (`radar_car_is_unplanned`). Only for a follower behind
+    /// its reference in our lane, neither of us changing lanes. A planned car between
+    /// us (one the plan moves to another lane, as the paper's first plan does) is
+    /// none.
+    pub(super) fn unplanned_car_ahead(
+        &self,
+        s: &Sensed,
+        inbox: &Inbox,
+        plan: &PlanEntry,
+        reference: &Bsm,
+    ) -> bool {
+        if !behind_in_lane(plan)
+            || reference.lane != s.lane
+            || reference.changing_lane == 1
+            || s.changing_lane == 1
+            || s.has_lead == 0
+            || !s.gap_m.is_finite()
+        {
+            return false;
+        }
+        let radar_rear = s.x_front_m + s.gap_m;
+        // The radar sees the reference (or, given its match, cannot tell).
+        if self
+            .rear_offset_m(s, reference, REFERENCE_TIMEOUT_S)
+            .is_none_or(|rear| rear - radar_rear <= self.match_m(s, reference))
+        {
+            return false;
+        }
+        self.radar_car_is_unplanned(s, inbox, Some(plan))
+    }
+
+    /// Whether the radar's car ahead is one no plan holds: no BSM heard within
+    /// `RADAR_ASSOCIATION_S` puts a car where the radar sees its rear (a legacy car
+    /// has no radio), or the one that does announces no planned arrival once our
+    /// plan has settled (a connected car a human drives; before that, a car's BSMs
+    /// may not carry the plan yet). False without a car ahead, and while no car is
+    /// heard at all (V2V down: then every car is unheard, and the radar's car is
+    /// taken for the reference, `radar_reference_unheard`).
+    pub(super) fn radar_car_is_unplanned(
+        &self,
+        s: &Sensed,
+        inbox: &Inbox,
+        plan: Option<&PlanEntry>,
+    ) -> bool {
+        if s.has_lead == 0 || !s.gap_m.is_finite() || !self.hears_the_road(s, inbox) {
+            return false;
+        }
+        let radar_rear = s.x_front_m + s.gap_m;
+        let settle_k = (PLAN_SETTLE_S / self.step_s).round() as u64;
+        let settled = plan.is_some_and(|plan| {
+            self.plan_heard
+                .is_some_and(|(id, k)| id == plan.plan_id && s.k >= k + settle_k)
+        });
+        let planned_there = inbox.bsms().iter().any(|b| {
+            b.id != s.id
+                && self
+                    .rear_offset_m(s, b, RADAR_ASSOCIATION_S)
+                    .is_some_and(|rear| (rear - radar_rear).abs() <= self.match_m(s, b))
+                && (b.planned_arrival_s.is_finite() || !settled)
+        });
+        !planned_there
+    }
+
+    /// Where a car's rear bumper is now by its BSM (extrapolated over its age),
+    /// taking its antenna as far from its front as ours; None when the BSM is older
+    /// than `max_age_s` or carries no position.
+    fn rear_offset_m(&self, s: &Sensed, b: &Bsm, max_age_s: f64) -> Option<f64> {
+        let age = self.age_s(s, b);
+        if age > max_age_s || !b.x_m.is_finite() || !b.speed_mps.is_finite() {
+            return None;
+        }
+        let l_jr = (b.length_m - self.params.antenna_to_front_m).max(0.0);
+        Some(extrapolated(b, age, s.k).x_m - l_jr)
+    }
+
+    /// How far a BSM's rear may lie from the radar's and still be the same car: the
+    /// radar match, and what braking or accelerating hard since it was sent moves it.
+    fn match_m(&self, s: &Sensed, b: &Bsm) -> f64 {
+        let p = &self.params;
+        let age = self.age_s(s, b);
+        RADAR_MATCH_M + 0.5 * p.a_max_mps2.max(p.d_max_mps2) * age * age
     }
 
     /// The reference as the radar measures it, when the car ahead in our lane is the

@@ -66,7 +66,7 @@ const STEP: f64 = 0.01;
 
 /// Car 2 of a two-car string in lane 0, 100 m before the line at 12 m/s; car 1
 /// (its reference, the cluster leader) 20 m ahead. `k` is the tick now.
-fn scene(k: u64, role: Role) -> (CoopController, Sensed, Inbox) {
+pub(super) fn scene(k: u64, role: Role) -> (CoopController, Sensed, Inbox) {
     let fleet = Fleet::paper();
     let p = fleet.cars[1].params.clone();
     let c = CoopController::new(p, STEP, fleet.road.lane_change_s);
@@ -121,7 +121,7 @@ fn scene(k: u64, role: Role) -> (CoopController, Sensed, Inbox) {
 
 /// Car 1's BSM sent at `sent_k`, announcing the arrival the scene's plan gives it
 /// (`scene` at tick 1000: 8 s on).
-fn reference_bsm(sent_k: u64, x_m: f64) -> Bsm {
+pub(super) fn reference_bsm(sent_k: u64, x_m: f64) -> Bsm {
     Bsm {
         k: sent_k,
         id: 1,
@@ -150,7 +150,7 @@ fn hear_the_road(inbox: &mut Inbox, k: u64) {
     });
 }
 
-fn mode_of(c: &Command) -> (Mode, ModeReason) {
+pub(super) fn mode_of(c: &Command) -> (Mode, ModeReason) {
     (
         Mode::from_u8(c.mode).unwrap(),
         ModeReason::from_u8(c.reason).unwrap(),
