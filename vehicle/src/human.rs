@@ -40,8 +40,7 @@ pub struct HumanDriver {
     seen: Vec<Seen>,
     delay_ticks: usize,
     next: usize,
-    /// At yellow the driver decides once, and keeps to it until the signal it sees
-    /// changes back to green or it has crossed.
+    /// At yellow the driver decides once, and keeps to it while the yellow lasts.
     yellow_decision: Option<SignalDecision>,
 }
 
@@ -153,8 +152,13 @@ impl HumanDriver {
             }
         };
         let decision = match self.yellow_decision {
-            // Decided at yellow: going on through the red that follows.
-            Some(d) if red || yellow => d,
+            // Decided at yellow: kept while it lasts. At red the line is a standing
+            // obstacle again, whatever was decided: the driver brakes for it as hard
+            // as the car can, and crosses only if it cannot stop (as SUMO's drivers
+            // do; keeping a yellow "go" through the red, 58 of 222 IDM city drivers
+            // ran reds on the example arterial that SUMO's stopped for, and the
+            // cross-check against SUMO failed).
+            Some(d) if yellow => d,
             _ => {
                 let d = driver::at_signal(
                     &self.p,
@@ -221,18 +225,22 @@ mod tests {
         );
     }
 
-    /// At yellow the driver decides once: too close to stop, it goes on, also when
-    /// the signal turns red before it crosses.
+    /// At yellow the driver decides once: too close to stop, it goes on; at red it
+    /// brakes for the line whatever it decided (and crosses only if it cannot stop).
     #[test]
-    fn a_driver_keeps_its_yellow_decision() {
+    fn a_driver_keeps_its_yellow_decision_until_red() {
         let mut d = driver(HumanParams::IDM_CITY);
         let go = d
             .step(&sensed(0, -20.0, 13.0, Some(PhaseState::Yellow)))
             .accel_mps2;
         let still = d
-            .step(&sensed(1, -8.0, 13.0, Some(PhaseState::Red)))
+            .step(&sensed(1, -19.0, 13.0, Some(PhaseState::Yellow)))
             .accel_mps2;
         assert!(go > -0.5 && still > -0.5, "{go} {still}");
+        let red = d
+            .step(&sensed(2, -8.0, 13.0, Some(PhaseState::Red)))
+            .accel_mps2;
+        assert_eq!(red, -VehicleParams::default().d_max_mps2);
         let mut far = driver(HumanParams::IDM_CITY);
         assert!(
             far.step(&sensed(0, -95.0, 13.0, Some(PhaseState::Yellow)))
