@@ -297,7 +297,12 @@ impl Obu {
             self.listen_before_entry(k)?;
             return Ok(Answer::NotYet);
         };
-        self.read_air(k)?;
+        // On entering, everything shared memory holds is read, due or not: a process
+        // that skipped the waiting tick of a BSM relay (it is not awaited before its
+        // entry) would otherwise read that relay only with the next one, and decide
+        // both in one tick (two BSMs of every car: more decisions than a sample
+        // holds, under load only).
+        self.read_air(k, !self.entered)?;
         if !self.kind.has_radio() {
             // No radio: what is on the air never reaches this car (nor its record).
             self.drop_due_by(k);
@@ -352,7 +357,7 @@ impl Obu {
     /// started late and never saw the waiting ticks: it decided BSMs 10 ticks old in
     /// one run and not in another).
     fn listen_before_entry(&mut self, k: u64) -> Result<()> {
-        self.read_air(k)?;
+        self.read_air(k, true)?;
         self.drop_due_by(k);
         Ok(())
     }
@@ -387,10 +392,11 @@ impl Obu {
     }
 
     /// What shared memory holds for us, put on the air: BSMs (relayed by the plant),
-    /// SPaT and MAP on the tick after a BSM tick, and our own plan entry.
-    fn read_air(&mut self, k: u64) -> Result<()> {
+    /// SPaT and MAP on the tick after a BSM tick (or on any tick with `all`), and our
+    /// own plan entry.
+    fn read_air(&mut self, k: u64, all: bool) -> Result<()> {
         let (me, on_air) = (self.me, &mut self.on_air);
-        if shared::msg::broadcast_arrival_tick(k, self.bsm_period) {
+        if all || shared::msg::broadcast_arrival_tick(k, self.bsm_period) {
             transport::drain_slices(&self.ports.air, "air", |air| {
                 for a in air.iter().filter(|a| a.bsm.id != me) {
                     on_air.bsm.hold(a.bsm.k + 1, (a.meta, a.bsm));
