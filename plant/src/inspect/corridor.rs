@@ -102,6 +102,9 @@ pub struct CorridorTotals {
     pub travel_time_s: f64,
     pub delay_s: f64,
     pub stops_per_car: f64,
+    /// Finished trips per hour, from the first of them entering to the last leaving:
+    /// what the corridor carried (a run that queues takes longer to carry its demand).
+    pub throughput_veh_per_h: f64,
     /// Fuel, CO2 and fuel energy of the finished trips over their length.
     pub trip_km: f64,
     pub fuel_g_per_km: f64,
@@ -440,6 +443,7 @@ fn totals(
         travel_time_s: mean(&|t, _| t.travel_time_s.unwrap_or(0.0)),
         delay_s: mean(&|t, _| t.delay_s.unwrap_or(0.0)),
         stops_per_car: mean(&|_, c| f64::from(c.stops)),
+        throughput_veh_per_h: throughput_veh_per_h(&done),
         trip_km,
         fuel_g_per_km: per_km(&|c| c.fuel_g),
         co2_g_per_km: per_km(&|c| c.co2_g),
@@ -448,6 +452,25 @@ fn totals(
         max_queue_intersection: longest.map(|(id, _)| id),
         spillback_s: lanes().map(|(_, l)| l.spillback_s).sum(),
         spillback_episodes: lanes().map(|(_, l)| l.spillback_episodes).sum(),
+    }
+}
+
+/// Finished trips per hour over the time from the first of them entering to the last
+/// leaving (0 without finished trips or time).
+fn throughput_veh_per_h(done: &[(&Trip, &PerCar)]) -> f64 {
+    let first_in = done
+        .iter()
+        .map(|(t, _)| t.entered_s)
+        .fold(f64::INFINITY, f64::min);
+    let last_out = done
+        .iter()
+        .filter_map(|(t, _)| t.exit_s)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let span_s = last_out - first_in;
+    if span_s.is_finite() && span_s > 0.0 {
+        done.len() as f64 * 3600.0 / span_s
+    } else {
+        0.0
     }
 }
 

@@ -88,7 +88,13 @@ pub struct Totals {
     pub human_red_light_violations: u32,
     /// Times a car stood or crawled past the stop line for 10 s (blocking it).
     pub stalled_past_line: u32,
+    /// The smallest radar gap of an automated car (`cav`): d_safe is our
+    /// controllers' bound.
     pub min_gap_m: Option<f64>,
+    /// The smallest gap of a human driver (`cv`, `hv`), apart: its model keeps its
+    /// own standstill gap (IDM's s0, SUMO's minGap).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub human_min_gap_m: Option<f64>,
     /// Means per vehicle, over the finished trips (an unfinished trip's energy is a
     /// part of a trip); over every vehicle when none finished.
     pub energy_kj: f64,
@@ -688,7 +694,16 @@ fn totals_of(vehicles: &[VehicleMetrics], collisions: u32, red: u32, stalled: u3
         red_light_violations: red,
         human_red_light_violations: 0,
         stalled_past_line: stalled,
-        min_gap_m: vehicles.iter().filter_map(|v| v.min_gap_m).reduce(f64::min),
+        min_gap_m: vehicles
+            .iter()
+            .filter(|v| v.kind.is_cav())
+            .filter_map(|v| v.min_gap_m)
+            .reduce(f64::min),
+        human_min_gap_m: vehicles
+            .iter()
+            .filter(|v| !v.kind.is_cav())
+            .filter_map(|v| v.min_gap_m)
+            .reduce(f64::min),
         energy_kj: mean(|v| v.energy_kj),
         tractive_energy_kj: mean(|v| v.tractive_energy_kj),
         fuel_g: mean(|v| v.fuel_g),

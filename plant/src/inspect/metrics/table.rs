@@ -62,7 +62,13 @@ pub fn table(m: &Metrics) -> String {
             0 => t.red_light_violations.to_string(),
             h => format!("{} (and {h} by human drivers)", t.red_light_violations),
         },
-        t.min_gap_m.map_or("-".into(), |g| format!("{g:.2} m")),
+        match (t.min_gap_m, t.human_min_gap_m) {
+            (g, Some(h)) => format!(
+                "{} (human drivers {h:.2} m)",
+                g.map_or("-".into(), |g| format!("{g:.2} m"))
+            ),
+            (g, None) => g.map_or("-".into(), |g| format!("{g:.2} m")),
+        },
         t.max_speed_mps,
         t.max_abs_accel_mps2,
         if t.unfinished > 0 && t.finished > 0 {
