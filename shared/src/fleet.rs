@@ -126,6 +126,30 @@ impl Fleet {
             .position(|i| x_front_m < i.stop_line_m)
     }
 
+    /// More than the paper's scenario: several signals, or cars entering during the
+    /// run (flows, or `[[car]]`s with an `enter_s`).
+    pub fn is_corridor(&self) -> bool {
+        self.intersections.len() > 1
+            || !self.flows.is_empty()
+            || self.cars.iter().any(|c| c.enter_s > 0.0)
+    }
+
+    /// Every flow releases `share` of its cars as `cav`s (in [0, 1];
+    /// [`KindShares::with_cav_share`] says what the rest are): the penetration rate a
+    /// sweep varies. A fleet without flows has no share to set.
+    pub fn set_cav_share(&mut self, share: f64) -> Result<(), CavShareError> {
+        if !(0.0..=1.0).contains(&share) {
+            return Err(CavShareError::NotAShare(share));
+        }
+        if self.flows.is_empty() {
+            return Err(CavShareError::NoFlow);
+        }
+        for flow in &mut self.flows {
+            flow.kinds = flow.kinds.with_cav_share(share);
+        }
+        Ok(())
+    }
+
     /// The scenario with every flow's releases for `seed` as `[[car]]`s entering at
     /// their release times (`Fleet::releases`), and no flow: what a run runs, and
     /// what its recording keeps. A fleet without flows is returned as it is.
@@ -249,6 +273,18 @@ impl Fleet {
 
 /// An invalid or unreadable fleet file (see [`InputError`]).
 pub type FleetError = InputError;
+
+/// Why [`Fleet::set_cav_share`] cannot set a share.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CavShareError {
+    #[error("{0} is not a share: it must be in [0, 1]")]
+    NotAShare(f64),
+    #[error(
+        "the fleet has no [[flow]]: cav_share sets the flows' kinds (give each [[car]] its \
+         kind instead)"
+    )]
+    NoFlow,
+}
 
 // ---------------------------------------------------------------------------------
 // The file as written: private mirrors of the public types, with spans.

@@ -15,7 +15,8 @@ pub struct SweepArgs {
     /// Fault plan (TOML) the settings are varied on.
     #[arg(long)]
     pub faults: Option<PathBuf>,
-    /// KEY=V1,V2,...: a fault-plan setting and its values (repeatable: a grid).
+    /// KEY=V1,V2,...: a fault-plan setting, or `cav_share` (every flow's share of
+    /// automated cars), and its values (repeatable: a grid).
     #[arg(long, required = true)]
     pub vary: Vec<String>,
     /// Seeds 0..K for every setting.
@@ -56,7 +57,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
     let axes = a
         .vary
         .iter()
-        .map(|v| Axis::parse(v, &scenario.faults))
+        .map(|v| Axis::parse(v, &scenario))
         .collect::<Result<Vec<_>, _>>()?;
     let policies = match a.policy {
         SweepPolicy::Ego => vec![Policy::Ego],
@@ -86,8 +87,13 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         println!("plot: {}", p.display());
     }
     println!(
-        "over all runs: {} collisions, {} red-light violations, {} unfinished trips, smallest gap {:.2} m",
-        report.collisions, report.red_light_violations, report.unfinished_trips, report.min_gap_m
+        "over all runs: {} collisions, {} red-light violations (and {} by human drivers), {} \
+         unfinished trips, smallest gap {:.2} m",
+        report.collisions,
+        report.red_light_violations,
+        report.human_red_light_violations,
+        report.unfinished_trips,
+        report.min_gap_m
     );
     Ok(())
 }

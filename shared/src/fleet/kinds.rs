@@ -67,6 +67,22 @@ impl KindShares {
         *self == Self::default()
     }
 
+    /// These shares with `cav` of the cars automated (clamped to [0, 1]); the humans
+    /// keep this flow's ratio of `cv` to `hv`, and are all `hv` when it had none (a
+    /// penetration rate: the cars that are not automated are legacy unless the flow
+    /// says otherwise).
+    pub fn with_cav_share(&self, cav: f64) -> KindShares {
+        let cav = cav.clamp(0.0, 1.0);
+        let humans = self.cv + self.hv;
+        let cv_of_humans = if humans > 0.0 { self.cv / humans } else { 0.0 };
+        let cv = (1.0 - cav) * cv_of_humans;
+        KindShares {
+            cav,
+            cv,
+            hv: 1.0 - cav - cv,
+        }
+    }
+
     /// The kind of a car for a uniform draw `u` in [0, 1): the shares side by side,
     /// cav first.
     pub fn pick(&self, u: f64) -> VehicleKind {
@@ -238,6 +254,7 @@ impl Checker<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fleet::{CavShareError, Fleet};
 
     #[test]
     fn shares_pick_kinds_side_by_side() {
@@ -253,5 +270,51 @@ mod tests {
         assert_eq!(s.pick(0.999), VehicleKind::Hv);
         assert!(KindShares::default().all_cav() && !s.all_cav());
         assert!(VehicleKind::Cv.has_radio() && !VehicleKind::Hv.has_radio());
+    }
+
+    /// A penetration rate keeps the flow's ratio of connected to legacy humans, and makes
+    /// every human legacy when the flow had none; a fleet without flows has no share.
+    #[test]
+    fn a_cav_share_sets_every_flows_kinds() {
+        let mixed = KindShares {
+            cav: 0.4,
+            cv: 0.2,
+            hv: 0.4,
+        };
+        let half = mixed.with_cav_share(0.7);
+        assert!((half.cav - 0.7).abs() < 1e-12);
+        assert!((half.cv - 0.1).abs() < 1e-12 && (half.hv - 0.2).abs() < 1e-12);
+        let legacy = KindShares::default().with_cav_share(0.25);
+        assert_eq!((legacy.cav, legacy.cv, legacy.hv), (0.25, 0.0, 0.75));
+        assert!(KindShares::default().with_cav_share(1.0).all_cav());
+
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../fleets/arterial.toml"
+        ))
+        .unwrap();
+        let mut fleet = Fleet::from_toml_str(&text, "arterial.toml").unwrap();
+        assert!(fleet.is_corridor());
+        fleet.set_cav_share(0.5).unwrap();
+        assert!(
+            fleet
+                .flows
+                .iter()
+                .all(|f| f.kinds.cav == 0.5 && f.kinds.hv == 0.5)
+        );
+        let kinds: Vec<VehicleKind> = fleet.released(3).cars.iter().map(|c| c.kind).collect();
+        let cavs = kinds.iter().filter(|k| k.is_cav()).count();
+        assert!(
+            cavs > kinds.len() / 3 && cavs < 2 * kinds.len() / 3,
+            "{cavs} of {}",
+            kinds.len()
+        );
+        assert_eq!(
+            Fleet::paper().set_cav_share(0.5),
+            Err(CavShareError::NoFlow)
+        );
+        assert!(!Fleet::paper().is_corridor());
+        let mut f = Fleet::paper();
+        assert_eq!(f.set_cav_share(1.5), Err(CavShareError::NotAShare(1.5)));
     }
 }

@@ -8,6 +8,7 @@ use std::sync::Mutex;
 
 use anyhow::{Context, Result, anyhow};
 use shared::faults::FaultPlan;
+use shared::fleet::Fleet;
 use shared::policy::Policy;
 
 pub mod plot;
@@ -15,16 +16,47 @@ pub mod plot;
 use crate::inspect::metrics::{self, Metrics};
 use crate::launch::{BadArgument, RunOptions, Scenario, Stopped};
 
+/// What a `--vary` key sets.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Knob {
+    /// A fault-plan setting (`loss.p`, `class.bsm.latency.fixed_ms`, ...).
+    Fault(String),
+    /// The share of automated cars in every flow (`cav_share`, the penetration rate).
+    CavShare,
+}
+
+impl Knob {
+    /// The key that names the fleet's penetration rate.
+    pub const CAV_SHARE: &'static str = "cav_share";
+
+    fn of_key(key: &str) -> Knob {
+        match key {
+            Knob::CAV_SHARE => Knob::CavShare,
+            _ => Knob::Fault(key.to_string()),
+        }
+    }
+
+    /// Set `value` on the run's fleet or fault plan.
+    pub fn set(&self, value: f64, fleet: &mut Fleet, faults: &mut FaultPlan) -> Result<(), String> {
+        match self {
+            Knob::Fault(key) => faults.set(key, value).map_err(|e| e.to_string()),
+            Knob::CavShare => fleet.set_cav_share(value).map_err(|e| e.to_string()),
+        }
+    }
+}
+
 /// One `--vary KEY=V1,V2,...`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Axis {
     pub key: String,
+    pub knob: Knob,
     pub values: Vec<f64>,
 }
 
 impl Axis {
-    /// Parse `KEY=V1,V2,...`; the key is checked against the fault plan.
-    pub fn parse(arg: &str, plan: &FaultPlan) -> Result<Axis, BadArgument> {
+    /// Parse `KEY=V1,V2,...`; every value is tried on the scenario's fleet (for
+    /// `cav_share`) or fault plan (every other key).
+    pub fn parse(arg: &str, scenario: &Scenario) -> Result<Axis, BadArgument> {
         let bad = |why: String| BadArgument(format!("--vary {arg}: {why}"));
         let (key, values) = arg
             .split_once('=')
@@ -40,13 +72,19 @@ impl Axis {
         if values.is_empty() {
             return Err(bad("no values".into()));
         }
+        let key = key.trim();
+        let knob = Knob::of_key(key);
         for v in &values {
-            plan.clone()
-                .set(key.trim(), *v)
-                .map_err(|e| bad(e.to_string()))?;
+            knob.set(
+                *v,
+                &mut scenario.fleet.clone(),
+                &mut scenario.faults.clone(),
+            )
+            .map_err(bad)?;
         }
         Ok(Axis {
-            key: key.trim().to_string(),
+            key: key.to_string(),
+            knob,
             values,
         })
     }
@@ -176,8 +214,11 @@ pub fn sweep(opts: &SweepOptions) -> Result<Vec<Outcome>> {
 
 fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
     let mut faults = opts.scenario.faults.clone();
-    for (k, v) in &job.settings {
-        faults.set(k, *v)?;
+    let mut fleet = opts.scenario.fleet.clone();
+    for (axis, (_, v)) in opts.axes.iter().zip(&job.settings) {
+        axis.knob
+            .set(*v, &mut fleet, &mut faults)
+            .map_err(|e| anyhow!("{}={v}: {e}", axis.key))?;
     }
     let out = opts.out_dir.join(recording_name(&opts.scenario.stem, &job));
     let settings: Vec<String> = job
@@ -187,6 +228,7 @@ fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
         .collect();
     let mut run = RunOptions::of_scenario(&opts.scenario, job.policy, out);
     run.faults = faults;
+    run.fleet = fleet;
     run.faults_source = format!(
         "{} with {}",
         opts.scenario.faults_source,
@@ -219,6 +261,8 @@ pub struct SweepReport {
     pub plots: Vec<PathBuf>,
     pub collisions: u32,
     pub red_light_violations: u32,
+    /// Red lights run by human drivers (`cv`, `hv`), counted apart.
+    pub human_red_light_violations: u32,
     pub unfinished_trips: u32,
     /// The smallest gap of any run (m; infinite if no car ever had one ahead).
     pub min_gap_m: f64,
@@ -230,13 +274,15 @@ pub fn sweep_and_report(opts: &SweepOptions) -> Result<SweepReport> {
     let csv = csv_path(&opts.out_dir);
     std::fs::write(&csv, results_csv(&opts.axes, &outcomes))
         .with_context(|| format!("writing {}", csv.display()))?;
-    let plots =
-        plot::plot_sweep(&opts.axes, &outcomes, &opts.out_dir).context("plotting the sweep")?;
+    let corridor = opts.scenario.fleet.is_corridor();
+    let plots = plot::plot_sweep(&opts.axes, &outcomes, &opts.out_dir, corridor)
+        .context("plotting the sweep")?;
     let sum = |f: fn(&crate::inspect::metrics::Totals) -> u32| {
         outcomes.iter().map(|o| f(&o.metrics.totals)).sum::<u32>()
     };
     let collisions = sum(|t| t.collisions);
     let red_light_violations = sum(|t| t.red_light_violations);
+    let human_red_light_violations = sum(|t| t.human_red_light_violations);
     let unfinished_trips = sum(|t| t.unfinished);
     let min_gap_m = outcomes
         .iter()
@@ -248,6 +294,7 @@ pub fn sweep_and_report(opts: &SweepOptions) -> Result<SweepReport> {
         plots,
         collisions,
         red_light_violations,
+        human_red_light_violations,
         unfinished_trips,
         min_gap_m,
     })
@@ -271,6 +318,15 @@ pub fn results_csv(axes: &[Axis], outcomes: &[Outcome]) -> String {
         "latency_mean_ms",
         "latency_p99_ms",
         "finished",
+        "human_red_light_violations",
+        "human_min_gap_m",
+        "travel_time_s",
+        "delay_s",
+        "stops_per_car",
+        "fuel_g_per_km",
+        "co2_g_per_km",
+        "throughput_veh_per_h",
+        "delayed_entries",
         "recording",
     ]);
     // Writing into a Vec cannot fail.
@@ -278,6 +334,7 @@ pub fn results_csv(axes: &[Axis], outcomes: &[Outcome]) -> String {
     for o in outcomes {
         let t = &o.metrics.totals;
         let c = &o.metrics.channel;
+        let k = &o.metrics.corridor.totals;
         let row = o.job.settings.iter().map(|(_, v)| v.to_string()).chain([
             o.job.policy.to_string(),
             o.job.seed.to_string(),
@@ -293,6 +350,16 @@ pub fn results_csv(axes: &[Axis], outcomes: &[Outcome]) -> String {
             format!("{:.3}", c.latency_ms.mean),
             format!("{:.3}", c.latency_ms.p99),
             t.finished.to_string(),
+            t.human_red_light_violations.to_string(),
+            t.human_min_gap_m
+                .map_or(String::new(), |g| format!("{g:.3}")),
+            format!("{:.3}", k.travel_time_s),
+            format!("{:.3}", k.delay_s),
+            format!("{:.4}", k.stops_per_car),
+            format!("{:.3}", k.fuel_g_per_km),
+            format!("{:.3}", k.co2_g_per_km),
+            format!("{:.2}", k.throughput_veh_per_h),
+            k.delayed_entries.to_string(),
             o.recording.display().to_string(),
         ]);
         let _ = w.write_record(row);
@@ -314,10 +381,12 @@ mod tests {
         let axes = vec![
             Axis {
                 key: "loss.p".into(),
+                knob: Knob::Fault("loss.p".into()),
                 values: vec![0.0, 0.1, 0.3],
             },
             Axis {
                 key: "latency.fixed_ms".into(),
+                knob: Knob::Fault("latency.fixed_ms".into()),
                 values: vec![20.0, 100.0],
             },
         ];

@@ -20,7 +20,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::{Axis, Outcome};
 use crate::figures::style::{FONT, SIZE, raster_shift, register_embedded_font};
-use crate::inspect::metrics::Totals;
+use crate::inspect::metrics::Metrics;
 use shared::policy::Policy;
 
 /// The minimum inter-vehicle gap the min-gap panels are compared with (Table I).
@@ -68,29 +68,79 @@ pub(super) type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 /// `dir` is created if missing. An outcome is matched to the axes by its
 /// `job.settings` keys; outcomes lacking a key or with a value not on its axis are
 /// skipped. Errors if `axes` is empty or no outcome matches.
-pub fn plot_sweep(axes: &[Axis], outcomes: &[Outcome], dir: &Path) -> Result<Vec<PathBuf>> {
+pub fn plot_sweep(
+    axes: &[Axis],
+    outcomes: &[Outcome],
+    dir: &Path,
+    corridor: bool,
+) -> Result<Vec<PathBuf>> {
     register_embedded_font()?;
     let table = Table::new(axes, outcomes)?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let mut written = Vec::new();
-    if axes.len() == 1 {
-        let path = dir.join("sweep.png");
-        draw_png(&path, |root| line_figure(root, &table))?;
-        written.push(path);
-    } else {
-        let scales = METRICS.map(|m| Scale::new(m, table.heat_cells(m)));
-        for policy in 0..table.policies.len() {
-            let path = if table.policies.len() == 1 {
-                dir.join("sweep.png")
-            } else {
-                dir.join(format!(
-                    "sweep-{}.png",
-                    file_safe(table.policies[policy].name())
-                ))
-            };
-            draw_png(&path, |root| heat_figure(root, &table, policy, &scales))?;
-            written.push(path);
+    let mut written = figures(&table, dir, Figure::Sweep)?;
+    if corridor {
+        written.extend(figures(&table, dir, Figure::Corridor)?);
+    }
+    Ok(written)
+}
+
+/// Which figure of a sweep: its panels and its file name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Figure {
+    /// `sweep.png`: safety and the paper's figures.
+    Sweep,
+    /// `corridor.png`: fuel per km, travel time, stops and throughput.
+    Corridor,
+}
+
+impl Figure {
+    pub(super) fn metrics(self) -> [Metric; 4] {
+        match self {
+            Figure::Sweep => METRICS,
+            Figure::Corridor => CORRIDOR_METRICS,
         }
+    }
+
+    fn stem(self) -> &'static str {
+        match self {
+            Figure::Sweep => "sweep",
+            Figure::Corridor => "corridor",
+        }
+    }
+
+    /// What the title says the figure is of.
+    pub(super) fn title(self) -> &'static str {
+        match self {
+            Figure::Sweep => "Sweep",
+            Figure::Corridor => "Corridor",
+        }
+    }
+}
+
+/// One figure's files: a line figure for one key, else a heat map per policy.
+fn figures(table: &Table, dir: &Path, figure: Figure) -> Result<Vec<PathBuf>> {
+    let stem = figure.stem();
+    let mut written = Vec::new();
+    if table.keys.len() == 1 {
+        let path = dir.join(format!("{stem}.png"));
+        draw_png(&path, |root| line_figure(root, table, figure))?;
+        written.push(path);
+        return Ok(written);
+    }
+    let scales = figure.metrics().map(|m| Scale::new(m, table.heat_cells(m)));
+    for policy in 0..table.policies.len() {
+        let path = if table.policies.len() == 1 {
+            dir.join(format!("{stem}.png"))
+        } else {
+            dir.join(format!(
+                "{stem}-{}.png",
+                file_safe(table.policies[policy].name())
+            ))
+        };
+        draw_png(&path, |root| {
+            heat_figure(root, table, policy, &scales, figure)
+        })?;
+        written.push(path);
     }
     Ok(written)
 }
@@ -123,8 +173,14 @@ pub(super) enum Metric {
     MinGap,
     Energy,
     Crossed,
+    /// The corridor's (`crate::inspect::corridor::CorridorTotals`).
+    FuelPerKm,
+    TravelTime,
+    Stops,
+    Throughput,
 }
 
+/// The panels of `sweep.png`: safety, and the paper's efficiency figures.
 pub(super) const METRICS: [Metric; 4] = [
     Metric::Violations,
     Metric::MinGap,
@@ -132,19 +188,50 @@ pub(super) const METRICS: [Metric; 4] = [
     Metric::Crossed,
 ];
 
+/// The panels of `corridor.png`, for a scenario with several signals or demand.
+pub(super) const CORRIDOR_METRICS: [Metric; 4] = [
+    Metric::FuelPerKm,
+    Metric::TravelTime,
+    Metric::Stops,
+    Metric::Throughput,
+];
+
+/// How many metrics a row holds (every variant).
+const METRIC_COUNT: usize = 8;
+const ALL_METRICS: [Metric; METRIC_COUNT] = [
+    Metric::Violations,
+    Metric::MinGap,
+    Metric::Energy,
+    Metric::Crossed,
+    Metric::FuelPerKm,
+    Metric::TravelTime,
+    Metric::Stops,
+    Metric::Throughput,
+];
+
 impl Metric {
     fn index(self) -> usize {
         self as usize
     }
 
-    fn value(self, t: &Totals) -> Option<f64> {
+    fn value(self, m: &Metrics) -> Option<f64> {
+        let (t, c) = (&m.totals, &m.corridor.totals);
         match self {
             Metric::Violations => Some(f64::from(t.safety_violations())),
             Metric::MinGap => t.min_gap_m,
             Metric::Energy => Some(t.energy_kj),
             Metric::Crossed => Some(f64::from(t.crossed_first_green)),
+            Metric::FuelPerKm => (c.finished > 0).then_some(c.fuel_g_per_km),
+            Metric::TravelTime => (c.finished > 0).then_some(c.travel_time_s),
+            Metric::Stops => (c.finished > 0).then_some(c.stops_per_car),
+            Metric::Throughput => (c.finished > 0).then_some(c.throughput_veh_per_h),
         }
         .filter(|v| v.is_finite())
+    }
+
+    /// Whether the metric counts events (its axis starts at 0).
+    fn is_count(self) -> bool {
+        matches!(self, Metric::Violations | Metric::Crossed | Metric::MinGap)
     }
 
     fn caption(self) -> &'static str {
@@ -153,6 +240,10 @@ impl Metric {
             Metric::MinGap => "Smallest gap to the car ahead (m)",
             Metric::Energy => "Fuel energy (kJ per car)",
             Metric::Crossed => "Cars through the first green (count per run)",
+            Metric::FuelPerKm => "Fuel per km (g/km, finished trips)",
+            Metric::TravelTime => "Travel time (s per finished trip)",
+            Metric::Stops => "Stops per car (finished trips)",
+            Metric::Throughput => "Throughput (finished trips per hour)",
         }
     }
 
@@ -162,6 +253,10 @@ impl Metric {
             Metric::MinGap => "min gap (m)",
             Metric::Energy => "fuel energy (kJ per car)",
             Metric::Crossed => "cars",
+            Metric::FuelPerKm => "fuel (g/km)",
+            Metric::TravelTime => "travel time (s)",
+            Metric::Stops => "stops per car",
+            Metric::Throughput => "veh/h",
         }
     }
 
@@ -178,8 +273,8 @@ impl Metric {
                     format!("{v:.1}")
                 }
             }
-            Metric::MinGap => format!("{v:.2}"),
-            Metric::Energy => {
+            Metric::MinGap | Metric::Stops => format!("{v:.2}"),
+            Metric::Energy | Metric::FuelPerKm | Metric::TravelTime | Metric::Throughput => {
                 if v.abs() >= 100.0 {
                     format!("{v:.0}")
                 } else {
@@ -196,6 +291,7 @@ pub(super) fn key_label(key: &str) -> String {
     let unit = match last {
         "p" | "r" | "bad_loss" | "good_loss" => "probability",
         "nakagami_m" => "Nakagami shape",
+        "cav_share" => "share of automated cars",
         "path_loss_exponent" => "exponent",
         l if l.ends_with("_ms") => "ms",
         l if l.ends_with("_m") => "m",
@@ -241,7 +337,8 @@ pub(super) struct Row {
     /// Index into `Table::values[axis]`, per axis.
     at: Vec<usize>,
     seed: u64,
-    values: [Option<f64>; 4],
+    /// Every metric's value, by [`Metric::index`].
+    values: [Option<f64>; METRIC_COUNT],
 }
 
 /// The outcomes placed on the axes.
@@ -303,7 +400,7 @@ impl Table {
                 policy,
                 at,
                 seed: o.job.seed,
-                values: METRICS.map(|m| m.value(&o.metrics.totals)),
+                values: ALL_METRICS.map(|m| m.value(&o.metrics)),
             });
         }
         if rows.is_empty() {

@@ -43,7 +43,7 @@ impl Scale {
                     (lo, hi)
                 }
             }
-            Metric::Energy | Metric::Crossed => padded(lo, hi, 0.0, 1.0),
+            _ => padded(lo, hi, 0.0, 1.0),
         };
         Self { metric, lo, hi }
     }
@@ -64,7 +64,13 @@ impl Scale {
                 (v - D_SAFE_M) / (self.hi - D_SAFE_M),
             ),
             Metric::Energy => lerp(RGBColor(255, 247, 188), RGBColor(204, 76, 2), t),
-            Metric::Crossed => lerp(RGBColor(242, 240, 247), RGBColor(84, 39, 143), t),
+            Metric::Crossed | Metric::Throughput => {
+                lerp(RGBColor(242, 240, 247), RGBColor(84, 39, 143), t)
+            }
+            Metric::FuelPerKm => lerp(RGBColor(255, 247, 188), RGBColor(204, 76, 2), t),
+            Metric::TravelTime | Metric::Stops => {
+                lerp(RGBColor(254, 229, 217), RGBColor(165, 15, 21), t)
+            }
         }
     }
 }
@@ -74,6 +80,7 @@ pub(super) fn heat_figure(
     table: &Table,
     policy: usize,
     scales: &[Scale; 4],
+    figure: Figure,
 ) -> Result<()> {
     let (kx, ky) = (key_label(&table.keys[0]), key_label(&table.keys[1]));
     let (top, body) = root.split_vertically(HEADER_PX);
@@ -84,7 +91,8 @@ pub(super) fn heat_figure(
     header(
         &top,
         &format!(
-            "Sweep over {kx} \u{d7} {ky}: policy {}",
+            "{} over {kx} \u{d7} {ky}: policy {}",
+            figure.title(),
             table.policies[policy]
         ),
         &format!(
@@ -94,14 +102,14 @@ pub(super) fn heat_figure(
         ),
     )?;
     let panels = body.split_evenly((2, 2));
-    for (panel, metric) in panels.iter().zip(METRICS) {
+    for ((panel, metric), scale) in panels.iter().zip(figure.metrics()).zip(scales) {
         heat_panel(
             root,
             panel,
             &table.heat(policy, metric),
             table,
             (&kx, &ky),
-            &scales[metric.index()],
+            scale,
         )?;
     }
     Ok(())
@@ -291,7 +299,7 @@ pub(super) fn colour_bar(
             marks.push((lo, scale.metric.format(lo)));
             marks.push((hi, scale.metric.format(hi)));
         }
-        Metric::Energy | Metric::Crossed => {
+        _ => {
             marks.push((lo, scale.metric.format(lo)));
             marks.push((hi, scale.metric.format(hi)));
             let mid = (lo + hi) / 2.0;

@@ -60,7 +60,7 @@ pub(super) fn legend(area: &Area, y: i32, entries: &[(Swatch, String)]) -> Resul
     Ok(())
 }
 
-pub(super) fn line_figure(root: &Area, table: &Table) -> Result<()> {
+pub(super) fn line_figure(root: &Area, table: &Table, figure: Figure) -> Result<()> {
     let key = key_label(&table.keys[0]);
     let (top, body) = root.split_vertically(HEADER_PX);
     let policies = match table.policies.len() {
@@ -77,7 +77,11 @@ pub(super) fn line_figure(root: &Area, table: &Table) -> Result<()> {
     };
     label(
         &top,
-        &format!("Sweep over {key}: {policies}, {}", table.seeds_text()),
+        &format!(
+            "{} over {key}: {policies}, {}",
+            figure.title(),
+            table.seeds_text()
+        ),
         TITLE_PX,
         BLACK,
         HPos::Center,
@@ -102,14 +106,16 @@ pub(super) fn line_figure(root: &Area, table: &Table) -> Result<()> {
     if table.seeds > 1 {
         entries.push((Swatch::Dots(colours), "one run (seed)".to_string()));
     }
-    entries.push((
-        Swatch::Dashed(D_SAFE_COLOUR),
-        format!("d_safe = {} m", tick(D_SAFE_M)),
-    ));
+    if figure.metrics().contains(&Metric::MinGap) {
+        entries.push((
+            Swatch::Dashed(D_SAFE_COLOUR),
+            format!("d_safe = {} m", tick(D_SAFE_M)),
+        ));
+    }
     legend(&top, 68, &entries)?;
 
     let panels = body.split_evenly((2, 2));
-    for (panel, metric) in panels.iter().zip(METRICS) {
+    for (panel, metric) in panels.iter().zip(figure.metrics()) {
         line_panel(root, panel, table, metric, &key)?;
     }
     Ok(())
@@ -152,7 +158,7 @@ pub(super) fn line_panel(
         (lo.min(v), hi.max(v))
     });
     let (y0, y1) = match metric {
-        Metric::Violations | Metric::Crossed | Metric::MinGap => {
+        m if m.is_count() => {
             let floor = if metric == Metric::MinGap {
                 D_SAFE_M
             } else {
@@ -161,8 +167,8 @@ pub(super) fn line_panel(
             let top = if hi.is_finite() { hi.max(floor) } else { floor } * 1.12;
             (-0.04 * top, top)
         }
-        Metric::Energy if lo.is_finite() => padded(lo, hi, 0.12, 2.0),
-        Metric::Energy => (0.0, 1.0),
+        _ if lo.is_finite() => padded(lo, hi, 0.12, 2.0),
+        _ => (0.0, 1.0),
     };
 
     let mut chart = ChartBuilder::on(panel)

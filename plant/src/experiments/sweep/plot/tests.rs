@@ -4,7 +4,8 @@ use std::collections::BTreeMap;
 
 use super::*;
 use crate::experiments::sweep::{Job, grid};
-use crate::inspect::metrics::{ChannelMetrics, Latency, Metrics};
+use crate::inspect::corridor::CorridorTotals;
+use crate::inspect::metrics::{ChannelMetrics, Latency, Metrics, Totals};
 
 struct TempDir(PathBuf);
 
@@ -51,6 +52,7 @@ fn totals(collisions: u32, min_gap_m: Option<f64>, energy_kj: f64, crossed: u32)
         human_red_light_violations: 0,
         stalled_past_line: 0,
         min_gap_m,
+        human_min_gap_m: None,
         energy_kj,
         tractive_energy_kj: 0.4 * energy_kj,
         fuel_g: energy_kj / 43.0,
@@ -122,6 +124,7 @@ fn fake(job: Job) -> Outcome {
 fn axis(key: &str, values: &[f64]) -> Axis {
     Axis {
         key: key.into(),
+        knob: super::super::Knob::Fault(key.into()),
         values: values.to_vec(),
     }
 }
@@ -150,7 +153,7 @@ fn one_axis_line_plots() {
     let dir = TempDir::new("one");
     let axes = [axis("loss.p", &[0.0, 0.05, 0.1, 0.2, 0.3, 0.5])];
     let outcomes = outcomes(&axes, 8, &["ego", "coop"]);
-    let written = plot_sweep(&axes, &outcomes, &dir.0).unwrap();
+    let written = plot_sweep(&axes, &outcomes, &dir.0, false).unwrap();
     assert_eq!(written, vec![dir.0.join("sweep.png")]);
     check_png(&written[0]);
 }
@@ -160,7 +163,7 @@ fn one_axis_one_policy_one_seed() {
     let dir = TempDir::new("one-single");
     let axes = [axis("latency.fixed_ms", &[0.0, 50.0, 100.0, 300.0])];
     let outcomes = outcomes(&axes, 1, &["coop"]);
-    let written = plot_sweep(&axes, &outcomes, &dir.0).unwrap();
+    let written = plot_sweep(&axes, &outcomes, &dir.0, false).unwrap();
     assert_eq!(written, vec![dir.0.join("sweep.png")]);
     check_png(&written[0]);
 }
@@ -173,7 +176,7 @@ fn two_axes_heat_maps() {
         axis("latency.fixed_ms", &[0.0, 20.0, 100.0, 300.0]),
     ];
     let outcomes = outcomes(&axes, 4, &["coop"]);
-    let written = plot_sweep(&axes, &outcomes, &dir.0).unwrap();
+    let written = plot_sweep(&axes, &outcomes, &dir.0, false).unwrap();
     assert_eq!(written, vec![dir.0.join("sweep.png")]);
     check_png(&written[0]);
 }
@@ -194,7 +197,7 @@ fn dense_heat_map() {
         ),
     ];
     let outcomes = outcomes(&axes, 2, &["coop"]);
-    let written = plot_sweep(&axes, &outcomes, &dir.0).unwrap();
+    let written = plot_sweep(&axes, &outcomes, &dir.0, false).unwrap();
     check_png(&written[0]);
 }
 
@@ -207,7 +210,7 @@ fn three_axes_two_policies_one_figure_each() {
         axis("burst.p", &[0.0, 0.1]),
     ];
     let outcomes = outcomes(&axes, 3, &["ego", "coop"]);
-    let written = plot_sweep(&axes, &outcomes, &dir.0.join("sub")).unwrap();
+    let written = plot_sweep(&axes, &outcomes, &dir.0.join("sub"), false).unwrap();
     assert_eq!(
         written,
         vec![
@@ -225,10 +228,10 @@ fn rejects_no_axes_and_unmatched_outcomes() {
     let dir = TempDir::new("bad");
     let axes = [axis("loss.p", &[0.0, 0.1])];
     let runs = outcomes(&axes, 1, &["coop"]);
-    assert!(plot_sweep(&[], &runs, &dir.0).is_err());
-    assert!(plot_sweep(&axes, &[], &dir.0).is_err());
+    assert!(plot_sweep(&[], &runs, &dir.0, false).is_err());
+    assert!(plot_sweep(&axes, &[], &dir.0, false).is_err());
     let other = [axis("burst.p", &[0.0])];
-    assert!(plot_sweep(&other, &runs, &dir.0).is_err());
+    assert!(plot_sweep(&other, &runs, &dir.0, false).is_err());
 }
 
 #[test]
@@ -281,4 +284,54 @@ fn labels_and_colours() {
     let g = Scale::new(Metric::MinGap, vec![3.0, 6.0]);
     assert_eq!((g.lo, g.hi), (D_SAFE_M, 6.0));
     assert!(g.colour(1.5).0 > g.colour(1.5).2, "below d_safe is red");
+}
+
+/// A sweep of a corridor adds `corridor.png` (fuel per km, travel time, stops,
+/// throughput against the key), and its lines are the corridor's totals.
+#[test]
+fn a_corridor_sweep_adds_its_figure() {
+    let dir = TempDir::new("corridor");
+    let axes = [Axis {
+        key: "cav_share".into(),
+        knob: super::super::Knob::CavShare,
+        values: vec![0.0, 0.5, 1.0],
+    }];
+    let policies = [Policy::Ego, Policy::Coop];
+    let outcomes: Vec<Outcome> = grid(&axes, 2, &policies)
+        .into_iter()
+        .map(|job| {
+            let share = job.settings[0].1;
+            let travel = 150.0 - 20.0 * share + job.seed as f64;
+            let mut o = fake(job);
+            o.metrics.corridor.totals = CorridorTotals {
+                cars: 100,
+                finished: 100,
+                travel_time_s: travel,
+                stops_per_car: 1.5 - share,
+                fuel_g_per_km: 70.0 - 5.0 * share,
+                throughput_veh_per_h: 900.0 + 200.0 * share,
+                ..CorridorTotals::default()
+            };
+            o
+        })
+        .collect();
+    let written = plot_sweep(&axes, &outcomes, &dir.0, true).unwrap();
+    assert_eq!(
+        written,
+        vec![dir.0.join("sweep.png"), dir.0.join("corridor.png")]
+    );
+    for p in &written {
+        check_png(p);
+    }
+    let t = Table::new(&axes, &outcomes).unwrap();
+    assert_eq!(t.line_values(1, 2, Metric::TravelTime), vec![130.0, 131.0]);
+    assert_eq!(t.line_values(0, 0, Metric::Throughput), vec![900.0, 900.0]);
+    // A run that finished no trip has no corridor figures to show.
+    let mut none = outcomes[0].clone();
+    none.metrics.corridor.totals.finished = 0;
+    assert_eq!(Metric::FuelPerKm.value(&none.metrics), None);
+    assert_eq!(
+        key_label("cav_share"),
+        "cav_share (share of automated cars)"
+    );
 }
