@@ -351,21 +351,24 @@ fn coop_stays_safe_under_loss_and_latency_and_a_silent_leader() {
     let dir = tempfile::tempdir().unwrap();
     // The grid of the issue: loss {0, 10, 30, 50 %} x latency {20, 100, 300 ms} x 5 seeds.
     let base = write(dir.path(), "base.toml", "[latency]\nfixed_ms = 20.0\n");
-    let mut c = plant();
-    c.arg("sweep")
-        .arg("--faults")
-        .arg(&base)
-        .args([
-            "--vary",
-            "loss.p=0,0.1,0.3,0.5",
-            "--vary",
-            "latency.fixed_ms=20,100,300",
-            "--seeds",
-            "5",
-        ])
-        .args(["--policy", "coop", "--quiet", "--out"])
-        .arg(dir.path().join("sweep"));
-    let o = run_with_timeout(c, LIMIT);
+    let sweep = || {
+        let mut c = plant();
+        c.arg("sweep")
+            .arg("--faults")
+            .arg(&base)
+            .args([
+                "--vary",
+                "loss.p=0,0.1,0.3,0.5",
+                "--vary",
+                "latency.fixed_ms=20,100,300",
+                "--seeds",
+                "5",
+            ])
+            .args(["--policy", "coop", "--quiet", "--out"])
+            .arg(dir.path().join("sweep"));
+        c
+    };
+    let o = run_with_timeout(sweep(), LIMIT);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let csv = std::fs::read_to_string(dir.path().join("sweep/results.csv")).unwrap();
     let mut lines = csv.lines();
@@ -381,6 +384,7 @@ fn coop_stays_safe_under_loss_and_latency_and_a_silent_leader() {
         assert!(gap >= 2.0, "gap {gap} below d_safe: {r:?}");
         assert_eq!(r[col("finished")], "16", "{r:?}");
     }
+    resumed_sweep_keeps_finished_runs_and_redoes_the_rest(sweep(), &dir.path().join("sweep"), &csv);
 
     // The cluster leader (car 1) silent for 5 s mid-approach.
     let silent = write(
@@ -415,6 +419,56 @@ fn coop_stays_safe_under_loss_and_latency_and_a_silent_leader() {
     // Car 1 itself hears no SPaT and brakes for the line 2 s in, until its radio
     // returns.
     assert_the_string_rides_out_a_silent_leader(&out, t);
+}
+
+/// `plant sweep --resume` after the grid of
+/// `coop_stays_safe_under_loss_and_latency_and_a_silent_leader`, one of whose runs
+/// lost its manifest (as a run stopped midway has none) and another whose
+/// recording was made with other inputs: those two run again, the other 58 are kept
+/// untouched, and the results are the same bytes (runs are deterministic).
+fn resumed_sweep_keeps_finished_runs_and_redoes_the_rest(
+    mut again: std::process::Command,
+    dir: &Path,
+    csv: &str,
+) {
+    let recordings: Vec<std::path::PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    assert_eq!(recordings.len(), 60);
+    let modified = |p: &Path| std::fs::metadata(p).unwrap().modified().unwrap();
+    let before: Vec<_> = recordings.iter().map(|p| modified(p)).collect();
+    let cut_short = dir.join("paper-coop-loss_p=0.3-latency_fixed_ms=100-seed2.mcap");
+    let other_inputs = dir.join("paper-coop-loss_p=0-latency_fixed_ms=20-seed4.mcap");
+    std::fs::remove_file(dir.join(format!(
+        "{}.run.json",
+        cut_short.file_name().unwrap().to_string_lossy()
+    )))
+    .unwrap();
+    std::fs::copy(
+        dir.join("paper-coop-loss_p=0-latency_fixed_ms=20-seed3.mcap"),
+        &other_inputs,
+    )
+    .unwrap();
+    let before_other = modified(&other_inputs);
+    std::fs::remove_file(dir.join("results.csv")).unwrap();
+
+    again.arg("--resume");
+    let o = run_with_timeout(again, LIMIT);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        stdout.contains("60 runs (58 kept from the earlier sweep)"),
+        "{stdout}"
+    );
+    let resumed = std::fs::read_to_string(dir.join("results.csv")).unwrap();
+    assert_eq!(resumed, csv, "a resumed sweep's results differ");
+    for (p, t) in recordings.iter().zip(&before) {
+        let redone = p == &cut_short || p == &other_inputs;
+        let t = if p == &other_inputs { &before_other } else { t };
+        assert_eq!(modified(p) != *t, redone, "{}", p.display());
+    }
 }
 
 /// The silent-leader run of `coop_stays_safe_under_loss_and_latency_and_a_silent_leader`:

@@ -35,6 +35,11 @@ pub struct SweepArgs {
     /// Runs at once (default: the number of cores).
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Keep the runs an earlier sweep into --out finished with the same inputs (fleet,
+    /// fault plan, seed, policy, step, version) and run only the rest: a long sweep
+    /// in parts, or again after it was stopped.
+    #[arg(long)]
+    pub resume: bool,
     #[arg(long)]
     pub quiet: bool,
 }
@@ -77,9 +82,16 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         out_dir: a.out,
         workers,
         show_progress: !a.quiet,
+        resume: a.resume,
     })?;
+    let kept = report.outcomes.iter().filter(|o| o.kept).count();
+    let kept_note = if a.resume {
+        format!(" ({kept} kept from the earlier sweep)")
+    } else {
+        String::new()
+    };
     println!(
-        "{} runs; results: {}",
+        "{} runs{kept_note}; results: {}",
         report.outcomes.len(),
         report.csv.display()
     );

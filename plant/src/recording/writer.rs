@@ -246,6 +246,18 @@ impl Recorder {
             std::fs::create_dir_all(dir)
                 .with_context(|| format!("creating the recording folder {}", dir.display()))?;
         }
+        // The manifest of an earlier recording at this path says that one finished: it
+        // goes before the new one is begun (a resumed sweep keeps only runs that have
+        // one).
+        match std::fs::remove_file(manifest_path(path)) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(anyhow::Error::new(e).context(format!(
+                    "removing the manifest of the earlier recording {}",
+                    path.display()
+                )));
+            }
+            _ => {}
+        }
         let file = File::create(path)
             .with_context(|| format!("creating the recording {}", path.display()))?;
         let (tx, rx) = crossbeam_channel::bounded(BATCHES);

@@ -12,6 +12,7 @@ use shared::fleet::Fleet;
 use shared::policy::Policy;
 
 pub mod plot;
+mod resume;
 
 use crate::inspect::metrics::{self, Metrics};
 use crate::launch::{BadArgument, RunOptions, Scenario, Stopped};
@@ -142,6 +143,9 @@ pub struct SweepOptions {
     pub out_dir: PathBuf,
     pub workers: usize,
     pub show_progress: bool,
+    /// Keep the runs an earlier sweep into `out_dir` finished with the same inputs
+    /// (`plant sweep --resume`), and run only the others.
+    pub resume: bool,
 }
 
 /// The result of one run.
@@ -150,6 +154,8 @@ pub struct Outcome {
     pub job: Job,
     pub recording: PathBuf,
     pub metrics: Metrics,
+    /// Kept from an earlier sweep (`--resume`), not run by this one.
+    pub kept: bool,
 }
 
 fn recording_name(stem: &str, job: &Job) -> String {
@@ -177,9 +183,26 @@ pub fn sweep(opts: &SweepOptions) -> Result<Vec<Outcome>> {
         );
         pb
     });
-    let queue = Mutex::new(jobs.clone().into_iter());
-    let results: Mutex<Vec<Option<Result<Outcome>>>> =
-        Mutex::new((0..jobs.len()).map(|_| None).collect());
+    let mut results: Vec<Option<Result<Outcome>>> = (0..jobs.len()).map(|_| None).collect();
+    let mut to_run = Vec::new();
+    for job in jobs {
+        let index = job.index;
+        match opts
+            .resume
+            .then(|| resume::finished_run(opts, &job))
+            .flatten()
+        {
+            Some(kept) => {
+                results[index] = Some(Ok(kept));
+                if let Some(pb) = &progress {
+                    pb.inc(1);
+                }
+            }
+            None => to_run.push(job),
+        }
+    }
+    let queue = Mutex::new(to_run.into_iter());
+    let results = Mutex::new(results);
     std::thread::scope(|scope| {
         for _ in 0..opts.workers.max(1) {
             scope.spawn(|| {
@@ -212,7 +235,8 @@ pub fn sweep(opts: &SweepOptions) -> Result<Vec<Outcome>> {
         .collect()
 }
 
-fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
+/// The fleet and fault plan of one job: the scenario's, with the job's settings.
+fn job_inputs(opts: &SweepOptions, job: &Job) -> Result<(Fleet, FaultPlan)> {
     let mut faults = opts.scenario.faults.clone();
     let mut fleet = opts.scenario.fleet.clone();
     for (axis, (_, v)) in opts.axes.iter().zip(&job.settings) {
@@ -220,7 +244,16 @@ fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
             .set(*v, &mut fleet, &mut faults)
             .map_err(|e| anyhow!("{}={v}: {e}", axis.key))?;
     }
-    let out = opts.out_dir.join(recording_name(&opts.scenario.stem, &job));
+    Ok((fleet, faults))
+}
+
+fn job_recording(opts: &SweepOptions, job: &Job) -> PathBuf {
+    opts.out_dir.join(recording_name(&opts.scenario.stem, job))
+}
+
+fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
+    let (fleet, faults) = job_inputs(opts, &job)?;
+    let out = job_recording(opts, &job);
     let settings: Vec<String> = job
         .settings
         .iter()
@@ -250,6 +283,7 @@ fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
         job,
         recording: r.recording,
         metrics,
+        kept: false,
     })
 }
 

@@ -118,6 +118,7 @@ fn fake(job: Job) -> Outcome {
         job,
         recording,
         metrics,
+        kept: false,
     }
 }
 
