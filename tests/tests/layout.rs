@@ -1,7 +1,8 @@
 //! The house rules that hold the code's shape, as tests: no source file over 800
 //! lines, and no import circle between the top-level modules of `shared` or the rooms
 //! of `plant` (ARCHITECTURE.md, "Architecture invariant"). Function length is held by
-//! clippy's `too_many_lines` (`[workspace.lints]`).
+//! clippy's `too_many_lines` (`[workspace.lints]`). The repository stands alone: its
+//! documents name only files inside it, and it carries its licence and citation.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -11,6 +12,10 @@ use integration::repo_root;
 const MAX_LINES: usize = 800;
 
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    files_ending(dir, "rs", out);
+}
+
+fn files_ending(dir: &Path, ext: &str, out: &mut Vec<PathBuf>) {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return;
     };
@@ -21,8 +26,8 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
             continue;
         }
         if p.is_dir() {
-            rust_files(&p, out);
-        } else if p.extension().is_some_and(|x| x == "rs") {
+            files_ending(&p, ext, out);
+        } else if p.extension().is_some_and(|x| x == ext) {
             out.push(p);
         }
     }
@@ -183,4 +188,89 @@ fn a_circle_is_found() {
     let mut acyclic = g.clone();
     acyclic.get_mut("c").unwrap().clear();
     assert_eq!(a_circle(&acyclic), None);
+}
+
+/// The paths a Markdown file names: its links' targets, and the backticked
+/// repository paths (starting with a top-level folder, ending in a file type), each
+/// with the line it is on.
+fn named_paths(text: &str) -> Vec<(usize, String)> {
+    let mut named = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        for link in line.split("](").skip(1) {
+            let target = link.split([')', '#', ' ']).next().unwrap_or("");
+            if !target.is_empty() && !target.contains("://") && !target.starts_with("mailto:") {
+                named.push((i + 1, target.to_string()));
+            }
+        }
+        for (k, quoted) in line.split('`').enumerate() {
+            let tops = [
+                "fleets/", "tests/", "plant/", "shared/", "rsu/", "vehicle/", ".ci/",
+            ];
+            let file_like = [".md", ".toml", ".rs", ".py", ".sh", ".cff", ".json", ".ts"]
+                .iter()
+                .any(|x| quoted.ends_with(x));
+            let plain = !quoted.contains([' ', '*', '<', '{', '$']);
+            if k % 2 == 1 && file_like && plain && tops.iter().any(|t| quoted.starts_with(t)) {
+                named.push((i + 1, quoted.to_string()));
+            }
+        }
+    }
+    named
+}
+
+#[test]
+fn the_docs_stay_inside_the_repository() {
+    let root = repo_root();
+    for file in [
+        "LICENSE",
+        "CITATION.cff",
+        "README.md",
+        "ARCHITECTURE.md",
+        "BENCHMARKS.md",
+    ] {
+        assert!(root.join(file).is_file(), "{file} is missing");
+    }
+    let licence = std::fs::read_to_string(root.join("LICENSE")).unwrap();
+    let manifest = std::fs::read_to_string(root.join("Cargo.toml")).unwrap();
+    assert!(
+        licence.contains("Apache License") && licence.contains("Version 2.0"),
+        "LICENSE is not the Apache-2.0 text"
+    );
+    assert!(
+        manifest.contains("license = \"Apache-2.0\""),
+        "Cargo.toml's licence"
+    );
+    let mut docs = Vec::new();
+    files_ending(&root, "md", &mut docs);
+    assert!(docs.len() > 8, "found only {} documents", docs.len());
+    let mut wrong = Vec::new();
+    for doc in &docs {
+        let text = std::fs::read_to_string(doc).unwrap();
+        let shown = doc.strip_prefix(&root).unwrap_or(doc).display().to_string();
+        for (n, line) in text.lines().enumerate() {
+            if line.contains("../shared/") {
+                wrong.push(format!("{shown}:{}: points outside the repository", n + 1));
+            }
+        }
+        for (n, path) in named_paths(&text) {
+            let from_doc = doc.parent().unwrap().join(&path);
+            if !from_doc.exists() && !root.join(&path).exists() {
+                wrong.push(format!("{shown}:{n}: names {path}, which is not there"));
+            }
+        }
+    }
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+}
+
+#[test]
+fn a_document_path_is_found_in_links_and_quotes() {
+    let text = "see [the notes](fleets/PAPER.md#notes) and `tests/sumo/README.md`,\n\
+                not `cargo test`, `fleets/*.toml` or [a site](https://mcap.dev)";
+    assert_eq!(
+        named_paths(text),
+        vec![
+            (1, "fleets/PAPER.md".to_string()),
+            (1, "tests/sumo/README.md".to_string())
+        ]
+    );
 }
