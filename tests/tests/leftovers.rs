@@ -3,9 +3,10 @@
 //! (normally, aborted by a dead car, refused for bad input, the plant killed), and the
 //! next run cleans what a killed one left and says so.
 //!
-//! This file holds one test on purpose: a run cleans what any dead run left, so a run
-//! of a test beside it would remove the files this test expects a killed plant to
-//! leave. Cargo runs test binaries one after another, so nothing else runs meanwhile.
+//! This file holds one run test on purpose: a run cleans what any dead run left, so a
+//! run of a test beside it would remove the files this test expects a killed plant to
+//! leave. Cargo runs test binaries one after another, so nothing else of the suite
+//! runs meanwhile; runs of other launchers on the machine (a sweep) are left alone.
 
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -14,19 +15,31 @@ use integration::*;
 
 const LIMIT: Duration = Duration::from_secs(300);
 
-/// Entries of runs whose launcher is still alive (another run on this machine) are
-/// none of this test's business.
+/// Entries of runs whose launcher is still alive (another run on this machine, a
+/// sweep's among them) are none of this test's business.
 fn files_of_dead_runs() -> Vec<String> {
     all_our_ipc_files()
         .into_iter()
-        .filter(|f| {
-            let pid = f
-                .strip_prefix("/dev/shm/v2x_p")
-                .and_then(|r| r.split('_').next())
-                .and_then(|p| p.parse::<u32>().ok());
-            !pid.is_some_and(process_alive)
-        })
+        .filter(|f| !launcher_of(f).is_some_and(process_alive))
         .collect()
+}
+
+/// The launcher's pid in a run's file name: `v2x_p<pid>_...`, or `v2x_p<pid>r<n>_...`
+/// for the n-th run of one launcher (a sweep's).
+fn launcher_of(file: &str) -> Option<u32> {
+    let digits: String = file
+        .strip_prefix("/dev/shm/v2x_p")?
+        .chars()
+        .take_while(char::is_ascii_digit)
+        .collect();
+    digits.parse().ok()
+}
+
+#[test]
+fn a_sweeps_run_files_name_their_launcher() {
+    assert_eq!(launcher_of("/dev/shm/v2x_p23050r4_fleet.toml"), Some(23050));
+    assert_eq!(launcher_of("/dev/shm/v2x_p77_root"), Some(77));
+    assert_eq!(launcher_of("/tmp/iceoryx2/x"), None);
 }
 
 fn run_ok(args: &[&str], out: &std::path::Path) -> std::process::Output {
