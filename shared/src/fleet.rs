@@ -28,6 +28,7 @@ mod demand;
 mod intersection;
 mod kinds;
 mod params;
+mod setting;
 
 pub use demand::{Arrivals, Flow, MAX_RELEASES, Release, flow_releases};
 use demand::{FlowFile, RawFlow};
@@ -37,6 +38,7 @@ use kinds::RawHuman;
 pub use kinds::{KindShares, VehicleKind};
 use params::RawParams;
 pub use params::VehicleParams;
+pub use setting::SettingError;
 
 /// The paper's fleet (Tables I and II), embedded so that a first run needs no file.
 pub const PAPER_FLEET_TOML: &str = include_str!("../../fleets/paper.toml");

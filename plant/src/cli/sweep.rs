@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::{Args, ValueEnum};
-use plant::experiments::sweep::{Axis, SweepOptions, sweep_and_report};
+use plant::experiments::sweep::{Axis, Keep, SweepOptions, sweep_and_report};
 use plant::launch::{self, BadArgument, Scenario};
 use shared::policy::Policy;
 
@@ -15,7 +15,9 @@ pub struct SweepArgs {
     /// Fault plan (TOML) the settings are varied on.
     #[arg(long)]
     pub faults: Option<PathBuf>,
-    /// KEY=V1,V2,...: a fault-plan setting, or `cav_share` (every flow's share of
+    /// KEY=V1,V2,...: a fault-plan setting (`loss.p`), a fleet setting
+    /// (`vehicle.headway_coop_s`, `road.speed_limit_mps`, `flow.vehicles_per_hour`,
+    /// `human.sigma`: every car's, flow's), or `cav_share` (every flow's share of
     /// automated cars), and its values (repeatable: a grid).
     #[arg(long, required = true)]
     pub vary: Vec<String>,
@@ -35,6 +37,11 @@ pub struct SweepArgs {
     /// Runs at once (default: the number of cores).
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Which recordings to keep: all, those of failed runs (a collision, a red light
+    /// run by an automated car, an unfinished trip, or a gap below d_safe), or none
+    /// (results.csv and the plots still hold every run's metrics).
+    #[arg(long, value_enum, default_value_t = Keep::All)]
+    pub keep: Keep,
     /// Keep the runs an earlier sweep into --out finished with the same inputs (fleet,
     /// fault plan, seed, policy, step, version) and run only the rest: a long sweep
     /// in parts, or again after it was stopped.
@@ -83,6 +90,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         workers,
         show_progress: !a.quiet,
         resume: a.resume,
+        keep: a.keep,
     })?;
     let kept = report.outcomes.iter().filter(|o| o.kept).count();
     let kept_note = if a.resume {

@@ -1,4 +1,4 @@
-//! `plant sweep`: a grid of channel settings x seeds x policies, run in parallel (up
+//! `plant sweep`: a grid of channel and fleet settings x seeds x policies, run in parallel (up
 //! to the cores), every recording kept, one CSV row per run, and plots of the
 //! safety and efficiency metrics against the varied settings.
 
@@ -24,6 +24,9 @@ pub enum Knob {
     Fault(String),
     /// The share of automated cars in every flow (`cav_share`, the penetration rate).
     CavShare,
+    /// A fleet setting (`vehicle.headway_coop_s`, `road.speed_limit_mps`,
+    /// `flow.vehicles_per_hour`, `human.sigma`, ...: `Fleet::with_setting`).
+    Fleet(String),
 }
 
 impl Knob {
@@ -33,6 +36,7 @@ impl Knob {
     fn of_key(key: &str) -> Knob {
         match key {
             Knob::CAV_SHARE => Knob::CavShare,
+            _ if Fleet::is_setting_key(key) => Knob::Fleet(key.to_string()),
             _ => Knob::Fault(key.to_string()),
         }
     }
@@ -42,6 +46,10 @@ impl Knob {
         match self {
             Knob::Fault(key) => faults.set(key, value).map_err(|e| e.to_string()),
             Knob::CavShare => fleet.set_cav_share(value).map_err(|e| e.to_string()),
+            Knob::Fleet(key) => {
+                *fleet = fleet.with_setting(key, value).map_err(|e| e.to_string())?;
+                Ok(())
+            }
         }
     }
 }
@@ -56,7 +64,7 @@ pub struct Axis {
 
 impl Axis {
     /// Parse `KEY=V1,V2,...`; every value is tried on the scenario's fleet (for
-    /// `cav_share`) or fault plan (every other key).
+    /// `cav_share` and the fleet settings) or fault plan (every other key).
     pub fn parse(arg: &str, scenario: &Scenario) -> Result<Axis, BadArgument> {
         let bad = |why: String| BadArgument(format!("--vary {arg}: {why}"));
         let (key, values) = arg
@@ -146,13 +154,39 @@ pub struct SweepOptions {
     /// Keep the runs an earlier sweep into `out_dir` finished with the same inputs
     /// (`plant sweep --resume`), and run only the others.
     pub resume: bool,
+    /// Which runs' recordings stay once their metrics are read.
+    pub keep: Keep,
+}
+
+/// Which recordings a sweep keeps (`--keep`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Keep {
+    All,
+    /// Runs with a collision, a red light run by an automated car, an unfinished trip
+    /// or an automated car's gap below its d_safe.
+    Failed,
+    None,
+}
+
+impl Keep {
+    fn keeps(self, metrics: &Metrics, d_safe_m: f64) -> bool {
+        match self {
+            Keep::All => true,
+            Keep::None => false,
+            Keep::Failed => {
+                let t = &metrics.totals;
+                t.safety_violations() > 0 || t.min_gap_m.is_some_and(|g| g < d_safe_m)
+            }
+        }
+    }
 }
 
 /// The result of one run.
 #[derive(Debug, Clone)]
 pub struct Outcome {
     pub job: Job,
-    pub recording: PathBuf,
+    /// Where its recording is (absolute), or `None` when `--keep` removed it.
+    pub recording: Option<PathBuf>,
     pub metrics: Metrics,
     /// Kept from an earlier sweep (`--resume`), not run by this one.
     pub kept: bool,
@@ -235,6 +269,17 @@ pub fn sweep(opts: &SweepOptions) -> Result<Vec<Outcome>> {
         .collect()
 }
 
+/// The d_safe a failed run's gap is judged by: the smallest any car of the fleet has.
+fn run_fleet_d_safe_m(fleet: &Fleet) -> f64 {
+    fleet
+        .cars
+        .iter()
+        .map(|c| &c.params)
+        .chain(fleet.flows.iter().map(|f| &f.params))
+        .map(|p| p.d_safe_m)
+        .fold(fleet.defaults.d_safe_m, f64::min)
+}
+
 /// The fleet and fault plan of one job: the scenario's, with the job's settings.
 fn job_inputs(opts: &SweepOptions, job: &Job) -> Result<(Fleet, FaultPlan)> {
     let mut faults = opts.scenario.faults.clone();
@@ -253,6 +298,7 @@ fn job_recording(opts: &SweepOptions, job: &Job) -> PathBuf {
 
 fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
     let (fleet, faults) = job_inputs(opts, &job)?;
+    let d_safe_m = run_fleet_d_safe_m(&fleet);
     let out = job_recording(opts, &job);
     let settings: Vec<String> = job
         .settings
@@ -279,9 +325,17 @@ fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
         Some(stopped) => return Err(stopped.into()),
     }
     let metrics = metrics::from_file(&r.recording)?;
+    let recording = if opts.keep.keeps(&metrics, d_safe_m) {
+        Some(std::path::absolute(&r.recording).unwrap_or(r.recording))
+    } else {
+        for file in [&r.recording, &r.manifest] {
+            std::fs::remove_file(file).with_context(|| format!("removing {}", file.display()))?;
+        }
+        None
+    };
     Ok(Outcome {
         job,
-        recording: r.recording,
+        recording,
         metrics,
         kept: false,
     })
@@ -394,7 +448,9 @@ pub fn results_csv(axes: &[Axis], outcomes: &[Outcome]) -> String {
             format!("{:.3}", k.co2_g_per_km),
             format!("{:.2}", k.throughput_veh_per_h),
             k.delayed_entries.to_string(),
-            o.recording.display().to_string(),
+            o.recording
+                .as_ref()
+                .map_or(String::new(), |p| p.display().to_string()),
         ]);
         let _ = w.write_record(row);
     }

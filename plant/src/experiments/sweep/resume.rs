@@ -34,7 +34,7 @@ pub(super) fn finished_run(opts: &SweepOptions, job: &Job) -> Option<Outcome> {
     }
     Some(Outcome {
         job: job.clone(),
-        recording,
+        recording: Some(std::path::absolute(&recording).unwrap_or(recording)),
         metrics,
         kept: true,
     })
