@@ -48,7 +48,23 @@ pub(super) const NO_DATA: RGBColor = RGBColor(225, 225, 225);
 pub(super) const ZERO_COLLISIONS: RGBColor = RGBColor(161, 217, 155);
 pub(super) const MARK_COLOUR: RGBColor = RGBColor(103, 0, 13);
 
-pub(super) type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+pub(super) type Area<DB> = DrawingArea<DB, Shift>;
+
+/// A backend a sweep figure is drawn on: PNG (rasterised here) or SVG (text laid out
+/// by the viewer), the same drawing code for both.
+pub(super) trait Canvas: DrawingBackend<ErrorType: 'static> {
+    /// Whether plotters' own rasteriser draws the text (and its offsets need mending,
+    /// [`text_line`]).
+    const RASTER: bool;
+}
+
+impl Canvas for BitMapBackend<'_> {
+    const RASTER: bool = true;
+}
+
+impl Canvas for SVGBackend<'_> {
+    const RASTER: bool = false;
+}
 
 /// Write PNG plots of the sweep into `dir` and return their paths:
 /// - with one varied key: one figure `sweep.png` with four panels (safety
@@ -123,8 +139,11 @@ fn figures(table: &Table, dir: &Path, figure: Figure) -> Result<Vec<PathBuf>> {
     let mut written = Vec::new();
     if table.keys.len() == 1 {
         let path = dir.join(format!("{stem}.png"));
-        draw_png(&path, |root| line_figure(root, table, figure))?;
-        written.push(path);
+        written.extend(draw_png_and_svg(
+            &path,
+            |root| line_figure(root, table, figure),
+            |root| line_figure(root, table, figure),
+        )?);
         return Ok(written);
     }
     let scales = figure.metrics().map(|m| Scale::new(m, table.heat_cells(m)));
@@ -137,21 +156,38 @@ fn figures(table: &Table, dir: &Path, figure: Figure) -> Result<Vec<PathBuf>> {
                 file_safe(table.policies[policy].name())
             ))
         };
-        draw_png(&path, |root| {
-            heat_figure(root, table, policy, &scales, figure)
-        })?;
-        written.push(path);
+        written.extend(draw_png_and_svg(
+            &path,
+            |root| heat_figure(root, table, policy, &scales, figure),
+            |root| heat_figure(root, table, policy, &scales, figure),
+        )?);
     }
     Ok(written)
 }
 
-pub(super) fn draw_png(path: &Path, draw: impl FnOnce(&Area) -> Result<()>) -> Result<()> {
-    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
-    root.fill(&WHITE)?;
-    draw(&root).with_context(|| format!("drawing {}", path.display()))?;
-    root.present()
-        .with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
+/// The figure as `png` and beside it as SVG (same stem): the two closures are the
+/// same drawing, once per backend (a closure cannot be generic).
+pub(super) fn draw_png_and_svg(
+    png: &Path,
+    raster: impl FnOnce(&Area<BitMapBackend>) -> Result<()>,
+    vector: impl FnOnce(&Area<SVGBackend>) -> Result<()>,
+) -> Result<[PathBuf; 2]> {
+    let svg = png.with_extension("svg");
+    {
+        let root = BitMapBackend::new(png, SIZE).into_drawing_area();
+        root.fill(&WHITE)?;
+        raster(&root).with_context(|| format!("drawing {}", png.display()))?;
+        root.present()
+            .with_context(|| format!("writing {}", png.display()))?;
+    }
+    {
+        let root = SVGBackend::new(&svg, SIZE).into_drawing_area();
+        root.fill(&WHITE)?;
+        vector(&root).with_context(|| format!("drawing {}", svg.display()))?;
+        root.present()
+            .with_context(|| format!("writing {}", svg.display()))?;
+    }
+    Ok([png.to_path_buf(), svg])
 }
 
 pub(super) fn file_safe(name: &str) -> String {
@@ -466,6 +502,29 @@ impl Table {
     }
 
     /// Every policy's heat-map cells of `m`, for a colour scale shared by the figures.
+    /// The range (smallest, largest) of the runs' values of `m` in each cell of
+    /// [`Table::heat`]; `None` for a cell of fewer than two runs.
+    fn heat_range(&self, policy: usize, m: Metric) -> Vec<Vec<Option<(f64, f64)>>> {
+        let (nx, ny) = (self.values[0].len(), self.values[1].len());
+        (0..nx)
+            .map(|ix| {
+                (0..ny)
+                    .map(|iy| {
+                        let values: Vec<f64> = self
+                            .rows
+                            .iter()
+                            .filter(|r| r.policy == policy && r.at[0] == ix && r.at[1] == iy)
+                            .filter_map(|r| r.values[m.index()])
+                            .collect();
+                        let lo = values.iter().copied().reduce(f64::min)?;
+                        let hi = values.iter().copied().reduce(f64::max)?;
+                        (values.len() > 1).then_some((lo, hi))
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
     fn heat_cells(&self, m: Metric) -> Vec<f64> {
         (0..self.policies.len())
             .flat_map(|p| self.heat(p, m).into_iter().flatten().flatten())
@@ -482,8 +541,8 @@ pub(super) fn text_style(px: u32, colour: RGBColor, h: HPos) -> TextStyle<'stati
 }
 
 /// `text` vertically centred on `y` (pixels of `area`), anchored at `x` by `h`.
-pub(super) fn label(
-    area: &Area,
+pub(super) fn label<DB: Canvas>(
+    area: &Area<DB>,
     text: &str,
     px: u32,
     colour: RGBColor,
@@ -504,8 +563,8 @@ pub(super) const J_SHIFT_EM: f64 = 0.18;
 /// 0.27 em before its anchor (see [`crate::figures::diagram`]) and puts each glyph's ink at the
 /// pen, ignoring its left side bearing: that leaves a gap before a `J` ("k J"), so a
 /// J is drawn on its own, moved back.
-pub(super) fn text_line(
-    area: &Area,
+pub(super) fn text_line<DB: Canvas>(
+    area: &Area<DB>,
     text: &str,
     px: u32,
     colour: RGBColor,
@@ -526,7 +585,7 @@ pub(super) fn text_line(
     let mut pieces: Vec<(usize, &str)> = Vec::new();
     let mut from = 0;
     for (i, c) in text.char_indices() {
-        if c == 'J' {
+        if c == 'J' && DB::RASTER {
             if i > from {
                 pieces.push((from, &text[from..i]));
             }
@@ -537,10 +596,10 @@ pub(super) fn text_line(
     if from < text.len() {
         pieces.push((from, &text[from..]));
     }
-    let across = raster_shift(px);
+    let across = if DB::RASTER { raster_shift(px) } else { 0 };
     for (i, piece) in pieces {
         let mut along = start + text_width(area, &text[..i], px)?;
-        if piece == "J" {
+        if piece == "J" && DB::RASTER {
             along -= (J_SHIFT_EM * f64::from(px)).round() as i32;
         }
         // Rotate270 maps the line's (along, across) to (across, -along) on screen.
@@ -554,7 +613,7 @@ pub(super) fn text_line(
     Ok(())
 }
 
-pub(super) fn text_width(area: &Area, text: &str, px: u32) -> Result<i32> {
+pub(super) fn text_width<DB: Canvas>(area: &Area<DB>, text: &str, px: u32) -> Result<i32> {
     if text.is_empty() {
         return Ok(0);
     }
@@ -563,7 +622,7 @@ pub(super) fn text_width(area: &Area, text: &str, px: u32) -> Result<i32> {
 }
 
 /// Title and subtitle, centred in the header strip.
-pub(super) fn header(area: &Area, title: &str, subtitle: &str) -> Result<()> {
+pub(super) fn header<DB: Canvas>(area: &Area<DB>, title: &str, subtitle: &str) -> Result<()> {
     let (w, _) = area.dim_in_pixel();
     let cx = (w / 2) as i32;
     label(area, title, TITLE_PX, BLACK, HPos::Center, (cx, 28))?;

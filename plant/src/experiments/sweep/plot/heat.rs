@@ -75,8 +75,8 @@ impl Scale {
     }
 }
 
-pub(super) fn heat_figure(
-    root: &Area,
+pub(super) fn heat_figure<DB: Canvas>(
+    root: &Area<DB>,
     table: &Table,
     policy: usize,
     scales: &[Scale; 4],
@@ -96,8 +96,8 @@ pub(super) fn heat_figure(
             table.policies[policy]
         ),
         &format!(
-            "cell = mean over {over} (min gap: the smallest); green: no collision, red-light run or unfinished trip; \
-             dark red frame: a gap below d_safe = {} m",
+            "cell = mean over {over} (min gap: the smallest), below it the runs' range; green: no collision, \
+             red-light run or unfinished trip; dark red frame: a gap below d_safe = {} m",
             tick(D_SAFE_M)
         ),
     )?;
@@ -107,6 +107,7 @@ pub(super) fn heat_figure(
             root,
             panel,
             &table.heat(policy, metric),
+            &table.heat_range(policy, metric),
             table,
             (&kx, &ky),
             scale,
@@ -119,10 +120,11 @@ pub(super) fn heat_figure(
 /// absolute pixels outside the plotting area.
 // One plotters chart drawn in one pass, as `line_panel` (same reason).
 #[allow(clippy::too_many_lines)]
-pub(super) fn heat_panel(
-    root: &Area,
-    panel: &Area,
+pub(super) fn heat_panel<DB: Canvas>(
+    root: &Area<DB>,
+    panel: &Area<DB>,
     cells: &[Vec<Option<f64>>],
+    ranges: &[Vec<Option<(f64, f64)>>],
     table: &Table,
     (kx, ky): (&str, &str),
     scale: &Scale,
@@ -188,20 +190,33 @@ pub(super) fn heat_panel(
                 .min(cell_w * 0.85 / (0.62 * text.chars().count() as f64))
                 .clamp(10.0, 26.0);
             let small = (px * 0.72).max(10.0);
-            let note = unsafe_gap && cell_h > 1.25 * px + 1.25 * small + 8.0;
+            // Under the value: "< d_safe" for a gap below it, else the runs' range.
+            // (None when the runs agree to the digits shown.)
+            let spread = ranges[ix][iy]
+                .map(|(lo, hi)| (metric.format(lo), metric.format(hi)))
+                .filter(|(lo, hi)| lo != hi)
+                .map(|(lo, hi)| format!("{lo}\u{2013}{hi}"));
+            let note = match (unsafe_gap, spread) {
+                (true, _) => Some("< d_safe".to_string()),
+                (false, spread) => spread,
+            }
+            .filter(|note| {
+                cell_h > 1.25 * px + 1.25 * small + 8.0
+                    && cell_w * 0.92 > 0.62 * small * note.chars().count() as f64
+            });
             let ink = ink_on(fill);
             let (cx, cy) = chart.backend_coord(&(x + 0.5, y + 0.5));
-            let lift = if note {
+            let lift = if note.is_some() {
                 (0.6 * small).round() as i32
             } else {
                 0
             };
             label(root, &text, px as u32, ink, HPos::Center, (cx, cy - lift))?;
-            if note {
+            if let Some(note) = note {
                 let below = (0.65 * px + 0.15 * small).round() as i32;
                 label(
                     root,
-                    "< d_safe",
+                    &note,
                     small as u32,
                     ink,
                     HPos::Center,
@@ -250,8 +265,8 @@ pub(super) fn heat_panel(
 
 /// A vertical colour bar `x..x+24` from `top` to `bottom` (absolute pixels) with its
 /// values to the right.
-pub(super) fn colour_bar(
-    root: &Area,
+pub(super) fn colour_bar<DB: Canvas>(
+    root: &Area<DB>,
     scale: &Scale,
     (x, top, bottom): (i32, i32, i32),
 ) -> Result<()> {

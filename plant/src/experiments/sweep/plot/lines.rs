@@ -1,5 +1,6 @@
 //! Line plots: one varied key, the mean over seeds as a line, every seed a dot.
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::element::DashedPathElement;
 
 use super::*;
@@ -12,7 +13,11 @@ pub(super) enum Swatch {
 }
 
 /// A legend row centred in `area` at height `y`.
-pub(super) fn legend(area: &Area, y: i32, entries: &[(Swatch, String)]) -> Result<()> {
+pub(super) fn legend<DB: Canvas>(
+    area: &Area<DB>,
+    y: i32,
+    entries: &[(Swatch, String)],
+) -> Result<()> {
     const SWATCH: i32 = 34;
     const GAP: i32 = 10;
     const SPACING: i32 = 36;
@@ -60,7 +65,11 @@ pub(super) fn legend(area: &Area, y: i32, entries: &[(Swatch, String)]) -> Resul
     Ok(())
 }
 
-pub(super) fn line_figure(root: &Area, table: &Table, figure: Figure) -> Result<()> {
+pub(super) fn line_figure<DB: Canvas>(
+    root: &Area<DB>,
+    table: &Table,
+    figure: Figure,
+) -> Result<()> {
     let key = key_label(&table.keys[0]);
     let (top, body) = root.split_vertically(HEADER_PX);
     let policies = match table.policies.len() {
@@ -104,7 +113,10 @@ pub(super) fn line_figure(root: &Area, table: &Table, figure: Figure) -> Result<
         })
         .collect();
     if table.seeds > 1 {
-        entries.push((Swatch::Dots(colours), "one run (seed)".to_string()));
+        entries.push((
+            Swatch::Dots(colours),
+            "one run (seed); bar: their range".to_string(),
+        ));
     }
     if figure.metrics().contains(&Metric::MinGap) {
         entries.push((
@@ -137,9 +149,9 @@ pub(super) fn padded(lo: f64, hi: f64, frac: f64, min_span: f64) -> (f64, f64) {
 // d_safe line and the labels placed in its pixels. Split, every piece would take the
 // chart context and its coordinate spec; the sequence reads better whole.
 #[allow(clippy::too_many_lines)]
-pub(super) fn line_panel(
-    root: &Area,
-    panel: &Area,
+pub(super) fn line_panel<DB: Canvas>(
+    root: &Area<DB>,
+    panel: &Area<DB>,
     table: &Table,
     metric: Metric,
     key: &str,
@@ -182,7 +194,7 @@ pub(super) fn line_panel(
         .configure_mesh()
         .x_labels(10)
         .y_labels(8)
-        .y_label_offset(raster_shift(TICK_PX))
+        .y_label_offset(if DB::RASTER { raster_shift(TICK_PX) } else { 0 })
         .x_label_formatter(&|v| tick(*v))
         .y_label_formatter(&|v| tick(*v))
         .label_style((FONT, TICK_PX))
@@ -262,6 +274,7 @@ pub(super) fn line_panel(
                 let dx = shift + ((k as f64 - (n - 1.0) / 2.0) * step).round() as i32;
                 EmptyElement::at((xs[j], v)) + Circle::new((dx, 0), 4, colour.mix(0.45).filled())
             }))?;
+            range_bar(root, &chart, (xs[j], values), shift, colour)?;
         }
         let means: Vec<(f64, f64)> = per_x
             .iter()
@@ -273,6 +286,30 @@ pub(super) fn line_panel(
             colour.stroke_width(3),
         ))?;
         chart.draw_series(means.iter().map(|&pt| Circle::new(pt, 6, colour.filled())))?;
+    }
+    Ok(())
+}
+
+/// The range of one x's runs as a bar with end caps, `shift` pixels aside (the
+/// policy's place), drawn when the runs differ.
+fn range_bar<DB: Canvas>(
+    root: &Area<DB>,
+    chart: &ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    (x, values): (f64, &[f64]),
+    shift: i32,
+    colour: RGBColor,
+) -> Result<()> {
+    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
+        return Ok(());
+    }
+    let ((cx, y_lo), (_, y_hi)) = (chart.backend_coord(&(x, lo)), chart.backend_coord(&(x, hi)));
+    let cx = cx + shift;
+    let style = colour.mix(0.8).stroke_width(2);
+    root.draw(&PathElement::new(vec![(cx, y_lo), (cx, y_hi)], style))?;
+    for y in [y_lo, y_hi] {
+        root.draw(&PathElement::new(vec![(cx - 5, y), (cx + 5, y)], style))?;
     }
     Ok(())
 }

@@ -116,7 +116,7 @@ fn fake(job: Job) -> Outcome {
     let recording = PathBuf::from(format!("run-{}.mcap", job.index));
     Outcome {
         job,
-        recording,
+        recording: Some(recording),
         metrics,
         kept: false,
     }
@@ -149,14 +149,41 @@ fn check_png(path: &Path) {
     );
 }
 
+/// Each PNG followed by its SVG.
+fn figures(pngs: &[PathBuf]) -> Vec<PathBuf> {
+    pngs.iter()
+        .flat_map(|p| [p.clone(), p.with_extension("svg")])
+        .collect()
+}
+
+/// Every PNG a PNG of the figure's size, every SVG a document of the same size whose
+/// text holds the figure's title.
+fn check_figures(written: &[PathBuf]) {
+    for path in written {
+        if path.extension().is_some_and(|x| x == "svg") {
+            let svg = std::fs::read_to_string(path).unwrap();
+            assert!(svg.starts_with("<svg"), "{}", path.display());
+            let size = format!("width=\"{}\" height=\"{}\"", SIZE.0, SIZE.1);
+            assert!(svg.contains(&size), "{}: not {size}", path.display());
+            assert!(
+                svg.contains(" over ") && svg.matches("<text").count() > 20,
+                "{}: no title or too little text",
+                path.display()
+            );
+        } else {
+            check_png(path);
+        }
+    }
+}
+
 #[test]
 fn one_axis_line_plots() {
     let dir = TempDir::new("one");
     let axes = [axis("loss.p", &[0.0, 0.05, 0.1, 0.2, 0.3, 0.5])];
     let outcomes = outcomes(&axes, 8, &["ego", "coop"]);
     let written = plot_sweep(&axes, &outcomes, &dir.0, false).unwrap();
-    assert_eq!(written, vec![dir.0.join("sweep.png")]);
-    check_png(&written[0]);
+    assert_eq!(written, figures(&[dir.0.join("sweep.png")]));
+    check_figures(&written);
 }
 
 #[test]
@@ -165,8 +192,8 @@ fn one_axis_one_policy_one_seed() {
     let axes = [axis("latency.fixed_ms", &[0.0, 50.0, 100.0, 300.0])];
     let outcomes = outcomes(&axes, 1, &["coop"]);
     let written = plot_sweep(&axes, &outcomes, &dir.0, false).unwrap();
-    assert_eq!(written, vec![dir.0.join("sweep.png")]);
-    check_png(&written[0]);
+    assert_eq!(written, figures(&[dir.0.join("sweep.png")]));
+    check_figures(&written);
 }
 
 #[test]
@@ -178,8 +205,8 @@ fn two_axes_heat_maps() {
     ];
     let outcomes = outcomes(&axes, 4, &["coop"]);
     let written = plot_sweep(&axes, &outcomes, &dir.0, false).unwrap();
-    assert_eq!(written, vec![dir.0.join("sweep.png")]);
-    check_png(&written[0]);
+    assert_eq!(written, figures(&[dir.0.join("sweep.png")]));
+    check_figures(&written);
 }
 
 #[test]
@@ -199,7 +226,7 @@ fn dense_heat_map() {
     ];
     let outcomes = outcomes(&axes, 2, &["coop"]);
     let written = plot_sweep(&axes, &outcomes, &dir.0, false).unwrap();
-    check_png(&written[0]);
+    check_figures(&written);
 }
 
 #[test]
@@ -214,14 +241,12 @@ fn three_axes_two_policies_one_figure_each() {
     let written = plot_sweep(&axes, &outcomes, &dir.0.join("sub"), false).unwrap();
     assert_eq!(
         written,
-        vec![
+        figures(&[
             dir.0.join("sub/sweep-ego.png"),
             dir.0.join("sub/sweep-coop.png")
-        ]
+        ])
     );
-    for p in &written {
-        check_png(p);
-    }
+    check_figures(&written);
 }
 
 #[test]
@@ -319,11 +344,9 @@ fn a_corridor_sweep_adds_its_figure() {
     let written = plot_sweep(&axes, &outcomes, &dir.0, true).unwrap();
     assert_eq!(
         written,
-        vec![dir.0.join("sweep.png"), dir.0.join("corridor.png")]
+        figures(&[dir.0.join("sweep.png"), dir.0.join("corridor.png")])
     );
-    for p in &written {
-        check_png(p);
-    }
+    check_figures(&written);
     let t = Table::new(&axes, &outcomes).unwrap();
     assert_eq!(t.line_values(1, 2, Metric::TravelTime), vec![130.0, 131.0]);
     assert_eq!(t.line_values(0, 0, Metric::Throughput), vec![900.0, 900.0]);
