@@ -425,7 +425,8 @@ fn coop_stays_safe_under_loss_and_latency_and_a_silent_leader() {
 /// `coop_stays_safe_under_loss_and_latency_and_a_silent_leader`, one of whose runs
 /// lost its manifest (as a run stopped midway has none) and another whose
 /// recording was made with other inputs: those two run again, the other 58 are kept
-/// untouched, and the results are the same bytes (runs are deterministic).
+/// untouched, and the results are the same bytes (runs are deterministic). A kept
+/// run whose manifest names another build is kept with a warning.
 fn resumed_sweep_keeps_finished_runs_and_redoes_the_rest(
     mut again: std::process::Command,
     dir: &Path,
@@ -453,6 +454,20 @@ fn resumed_sweep_keeps_finished_runs_and_redoes_the_rest(
     .unwrap();
     let before_other = modified(&other_inputs);
     std::fs::remove_file(dir.join("results.csv")).unwrap();
+    // One kept run says another build made it.
+    let of_another_build =
+        dir.join("paper-coop-loss_p=0.5-latency_fixed_ms=300-seed0.mcap.run.json");
+    let manifest = std::fs::read_to_string(&of_another_build).unwrap();
+    let build = serde_json::from_str::<Value>(&manifest).unwrap()["build"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert_eq!(build.len(), 16, "{manifest}");
+    std::fs::write(
+        &of_another_build,
+        manifest.replace(&build, "0123456789abcdef"),
+    )
+    .unwrap();
 
     again.arg("--resume");
     let o = run_with_timeout(again, LIMIT);
@@ -461,6 +476,11 @@ fn resumed_sweep_keeps_finished_runs_and_redoes_the_rest(
     assert!(
         stdout.contains("60 runs (58 kept from the earlier sweep)"),
         "{stdout}"
+    );
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("warning: 1 of the kept runs were made by another build"),
+        "{stderr}"
     );
     let resumed = std::fs::read_to_string(dir.join("results.csv")).unwrap();
     assert_eq!(resumed, csv, "a resumed sweep's results differ");

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::{Args, ValueEnum};
-use plant::experiments::sweep::{Axis, Keep, SweepOptions, sweep_and_report};
+use plant::experiments::sweep::{Axis, Keep, Provenance, SweepOptions, sweep_and_report};
 use plant::launch::{self, BadArgument, Scenario};
 use shared::policy::Policy;
 
@@ -92,12 +92,23 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         resume: a.resume,
         keep: a.keep,
     })?;
-    let kept = report.outcomes.iter().filter(|o| o.kept).count();
+    let count = |p: Provenance| report.outcomes.iter().filter(|o| o.provenance == p).count();
+    let (kept, other) = (
+        count(Provenance::Kept),
+        count(Provenance::KeptFromAnotherBuild),
+    );
     let kept_note = if a.resume {
-        format!(" ({kept} kept from the earlier sweep)")
+        format!(" ({} kept from the earlier sweep)", kept + other)
     } else {
         String::new()
     };
+    if other > 0 {
+        eprintln!(
+            "warning: {other} of the kept runs were made by another build of the emulator \
+             (their manifests say which): same inputs, but if the controllers, the channel or \
+             the physics changed since, sweep into a fresh --out to run them again"
+        );
+    }
     println!(
         "{} runs{kept_note}; results: {}",
         report.outcomes.len(),

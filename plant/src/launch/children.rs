@@ -314,7 +314,7 @@ pub fn check_binaries() -> Result<()> {
 
 /// A child binary: next to the plant (a build's `target/release`, or the folder
 /// `cargo install` put all three in), or else the first on `PATH`.
-fn sibling_binary(name: &str) -> Result<PathBuf> {
+pub(super) fn sibling_binary(name: &str) -> Result<PathBuf> {
     let exe = std::env::current_exe().context("locating the plant executable")?;
     let dir = exe
         .parent()

@@ -41,6 +41,9 @@ pub fn write_manifest(
     }));
     let body = serde_json::json!({
         "run_id": run_id,
+        // The build that made the run (`launch::build_id`): a resumed sweep says when
+        // it keeps runs of another build.
+        "build": super::build::build_id()?,
         "recorded_at_utc": humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
         "transport": "iceoryx2 ipc",
         "processes": procs,

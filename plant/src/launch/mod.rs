@@ -8,6 +8,7 @@
 //! Stop: a stop tick, reap the children, remove the run's shared-memory files, finish
 //! the recording, write the manifest ([`manifest`]).
 
+mod build;
 mod children;
 mod lockstep;
 mod manifest;
@@ -22,6 +23,7 @@ use anyhow::{Context, Result};
 use transport::{Domain, Role, RunServices, RunSize};
 
 pub use crate::BadArgument;
+pub use build::build_id;
 pub use lockstep::{Answerer, SlotState, Trip};
 pub use manifest::peak_rss_kb;
 pub use options::{

@@ -188,8 +188,20 @@ pub struct Outcome {
     /// Where its recording is (absolute), or `None` when `--keep` removed it.
     pub recording: Option<PathBuf>,
     pub metrics: Metrics,
-    /// Kept from an earlier sweep (`--resume`), not run by this one.
-    pub kept: bool,
+    /// Run by this sweep, or kept from an earlier one (`--resume`).
+    pub provenance: Provenance,
+}
+
+/// Where an outcome of a sweep comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Provenance {
+    /// Run by this sweep.
+    Ran,
+    /// Kept from an earlier sweep into the same folder, made by this build.
+    Kept,
+    /// Kept, made by another build of the emulator (its manifest says which): the
+    /// same inputs, but the code may have changed since.
+    KeptFromAnotherBuild,
 }
 
 fn recording_name(stem: &str, job: &Job) -> String {
@@ -337,7 +349,7 @@ fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
         job,
         recording,
         metrics,
-        kept: false,
+        provenance: Provenance::Ran,
     })
 }
 

@@ -4,7 +4,9 @@
 //!
 //! A run counts as finished when its manifest (`<recording>.run.json`, written after
 //! the recording is closed, and removed before a recording is begun at its path)
-//! stands beside it and every trip of it ended. Its inputs are what its run metadata
+//! stands beside it and every trip of it ended. The manifest names the build that
+//! made it; a run of another build is kept too (a sweep of hours is not run again
+//! for a change in its plots), and the sweep says how many were. Its inputs are what its run metadata
 //! holds: the fleet with every flow's cars released, the fault plan, the policy, the
 //! seed, the step and the plant's version. A run is a pure function of those
 //! (recordings are byte-identical for equal inputs), so a kept run is the run this
@@ -12,16 +14,14 @@
 
 use std::collections::BTreeMap;
 
-use super::{Job, Outcome, SweepOptions, job_inputs, job_recording};
+use super::{Job, Outcome, Provenance, SweepOptions, job_inputs, job_recording};
 use crate::inspect::metrics;
 use crate::recording::{reader, writer};
 
 /// The earlier run of `job`, if there is one to keep.
 pub(super) fn finished_run(opts: &SweepOptions, job: &Job) -> Option<Outcome> {
     let recording = job_recording(opts, job);
-    if !writer::manifest_path(&recording).is_file() {
-        return None;
-    }
+    let manifest = std::fs::read_to_string(writer::manifest_path(&recording)).ok()?;
     let recorded = reader::run_metadata(&recording).ok()?;
     if recorded != expected_metadata(opts, job, &recorded)? {
         return None;
@@ -32,11 +32,18 @@ pub(super) fn finished_run(opts: &SweepOptions, job: &Job) -> Option<Outcome> {
     if metrics.totals.unfinished > 0 {
         return None;
     }
+    let made_by = serde_json::from_str::<serde_json::Value>(&manifest)
+        .ok()
+        .and_then(|m| m.get("build")?.as_str().map(str::to_string));
+    let provenance = match crate::launch::build_id() {
+        Ok(this) if made_by.as_deref() == Some(this.as_str()) => Provenance::Kept,
+        _ => Provenance::KeptFromAnotherBuild,
+    };
     Some(Outcome {
         job: job.clone(),
         recording: Some(std::path::absolute(&recording).unwrap_or(recording)),
         metrics,
-        kept: true,
+        provenance,
     })
 }
 

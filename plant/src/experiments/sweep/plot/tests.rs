@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 
 use super::*;
-use crate::experiments::sweep::{Job, grid};
+use crate::experiments::sweep::{Job, Provenance, grid};
 use crate::inspect::corridor::CorridorTotals;
 use crate::inspect::metrics::{ChannelMetrics, Latency, Metrics, Totals};
 
@@ -118,7 +118,7 @@ fn fake(job: Job) -> Outcome {
         job,
         recording: Some(recording),
         metrics,
-        kept: false,
+        provenance: Provenance::Ran,
     }
 }
 
