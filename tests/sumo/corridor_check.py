@@ -442,6 +442,30 @@ def build_sumo(fleet: dict, model: str, step_s: float, work: Path, bins: Path) -
     }
 
 
+def read_tripinfo_with_sumolib(path: Path, bins: Path) -> dict[int, dict]:
+    """Our `inspect export --tripinfo` read by SUMO's own sumolib, as a SUMO user's script
+    reads SUMO's tripinfo output."""
+    tools = bins.parent / "tools"
+    if str(tools) not in sys.path:
+        sys.path.append(str(tools))
+    try:
+        import sumolib  # noqa: PLC0415 (SUMO's, found only under SUMO_HOME/tools)
+    except ImportError as e:
+        raise Failure(f"sumolib not found under {tools}: {e}")
+    trips = {}
+    for t in sumolib.xml.parse(str(path), "tripinfo"):
+        trips[int(t.id)] = {
+            "duration": float(t.duration),
+            "time_loss": float(t.timeLoss),
+            "waiting_time": float(t.waitingTime),
+            "waiting_count": int(t.waitingCount),
+            "route_length": float(t.routeLength),
+        }
+    if not trips:
+        raise Failure(f"sumolib read no tripinfo from {path}")
+    return trips
+
+
 def run_sumo(work: Path, bins: Path, step_s: float, seed: int, end_s: float) -> None:
     cmd = [
         str(bins / "sumo"),
@@ -507,6 +531,8 @@ def sumo_measure(work: Path, scen: dict, step_s: float) -> dict:
             "depart_lane": t.get("departLane"),
             "arrival_lane": t.get("arrivalLane"),
             "waiting_count": int(t.get("waitingCount")),
+            "time_loss": float(t.get("timeLoss")),
+            "waiting_time": float(t.get("waitingTime")),
         }
         end_s = max(end_s, float(t.get("arrival")))
     # Up to a second before the run ended (SUMO stops once the last vehicle arrived).
@@ -661,6 +687,16 @@ def compare_model(model: str, ours: dict, sumo: dict, scen: dict, step_s: float)
                              "green_start_s": w, "ours": a, "sumo": b}
             rows[f"{iid}/{lane}"] = row
     t_o = ours["corridor"]["totals"]
+    # Our tripinfo (read by sumolib) holds every finished trip with the metrics' travel
+    # time; its time loss and waiting time against SUMO's own.
+    o_info = ours["tripinfo"]
+    info_ok = set(o_info) == set(o_trips) and all(
+        abs(o_info[c]["duration"] - o_trips[c]["travel_time_s"]) <= 0.006 for c in o_trips
+    )
+    tl_o = sum(o_info[c]["time_loss"] for c in both) / n
+    tl_s = sum(s_trips[c]["time_loss"] for c in both) / n
+    wt_o = sum(o_info[c]["waiting_time"] for c in both) / n
+    wt_s = sum(s_trips[c]["waiting_time"] for c in both) / n
     res = {
         "model": model,
         "human": scen["human"],
@@ -698,12 +734,21 @@ def compare_model(model: str, ours: dict, sumo: dict, scen: dict, step_s: float)
             "sumo_max_s": max([t["depart_delay"] for t in s_trips.values()] + [0.0]),
         },
         "collisions": {"ours": ours["totals"].get("collisions"), "sumo": sumo["collisions"]},
+        "tripinfo": {
+            "read_by_sumolib": len(o_info),
+            "time_loss_s": {"ours": tl_o, "sumo": tl_s, "rel": (tl_o - tl_s) / tl_s if tl_s else 0.0},
+            "waiting_time_s": {"ours": wt_o, "sumo": wt_s,
+                               "rel": (wt_o - wt_s) / wt_s if wt_s else (0.0 if wt_o == 0 else math.inf)},
+        },
     }
     res["ok"] = {
         "all_trips": n == len(o_veh) == len(o_trips) == len(s_trips),
         "travel_time": abs(res["travel_time_s"]["rel"]) <= TT_TOL,
         "stops": abs(res["stops_per_car"]["rel"]) <= STOPS_TOL,
         "per_green": res["per_green_lane"]["max_abs_diff"] <= GREEN_TOL,
+        "tripinfo": info_ok,
+        "time_loss": abs(res["tripinfo"]["time_loss_s"]["rel"]) <= TT_TOL,
+        "waiting_time": abs(res["tripinfo"]["waiting_time_s"]["rel"]) <= STOPS_TOL,
     }
     return res
 
@@ -742,6 +787,17 @@ def print_result(r: dict, verbose: bool) -> None:
         f"{r['red_crossings']['sumo']}, in yellow {r['yellow_crossings']['ours']} vs "
         f"{r['yellow_crossings']['sumo']}; delayed entries {r['delayed_entries']['ours']} vs "
         f"{r['delayed_entries']['sumo']}",
+        flush=True,
+    )
+    ti = r["tripinfo"]
+    print(
+        f"{r['model']}: our tripinfo read by sumolib, {ti['read_by_sumolib']} trips with the metrics' "
+        f"travel times {mark(ok['tripinfo'])}; time loss {ti['time_loss_s']['ours']:.2f} s vs SUMO "
+        f"{ti['time_loss_s']['sumo']:.2f} s ({100 * ti['time_loss_s']['rel']:+.2f} %, tolerance "
+        f"{100 * TT_TOL:.0f} % {mark(ok['time_loss'])}), waiting time "
+        f"{ti['waiting_time_s']['ours']:.2f} s vs {ti['waiting_time_s']['sumo']:.2f} s "
+        f"({100 * ti['waiting_time_s']['rel']:+.2f} %, tolerance {100 * STOPS_TOL:.0f} % "
+        f"{mark(ok['waiting_time'])})",
         flush=True,
     )
 
@@ -820,6 +876,12 @@ def check_model(model: str, src: str, mdir: Path, bins: Path, args) -> dict:
     if rc != 0:
         raise Failure(f"{model}: 'plant inspect metrics' failed (exit {rc}); log: {mdir / 'metrics.log'}")
     ours = json.loads(metrics_path.read_text())
+    tripinfo_path = mdir / "ours_tripinfo.xml"
+    run(
+        [args.plant, "inspect", "export", str(mcap), "--tripinfo", str(tripinfo_path)],
+        mdir / "tripinfo.log", f"{model}: plant inspect export --tripinfo",
+    )
+    ours["tripinfo"] = read_tripinfo_with_sumolib(tripinfo_path, bins)
     released = tomllib.loads(mcap_attachment(mcap, "fleet.toml").decode())
     if args.drop_recordings:
         mcap.unlink()

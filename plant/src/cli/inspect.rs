@@ -52,12 +52,18 @@ pub enum Inspect {
         json: bool,
     },
     /// Per-car trajectories as CSV (time, lane, distance to the stop line, speed,
-    /// acceleration, controller mode), plus our per-trip fuel and CO2 as JSON.
+    /// acceleration, controller mode), plus our per-trip fuel and CO2 as JSON; and/or
+    /// the trips as SUMO tripinfo XML.
+    #[command(group(clap::ArgGroup::new("outputs").required(true).multiple(true).args(["csv", "tripinfo"])))]
     Export {
         file: PathBuf,
         /// Folder to write `car_<id>.csv` and `emissions.json` into.
         #[arg(long)]
-        csv: PathBuf,
+        csv: Option<PathBuf>,
+        /// File to write the finished trips into as SUMO's tripinfo XML (duration,
+        /// routeLength, waitingTime, waitingCount, timeLoss, departDelay).
+        #[arg(long)]
+        tripinfo: Option<PathBuf>,
     },
     /// The time-distance diagram (Fig. 9/10 style) of a recording, as PNG and SVG.
     Plot {
@@ -91,9 +97,20 @@ pub fn inspect(what: Inspect) -> Result<()> {
         ),
         Inspect::Diff { a, b, json } => diff(existing(&a)?, existing(&b)?, json),
         Inspect::Metrics { file, json } => show_metrics(existing(&file)?, json),
-        Inspect::Export { file, csv } => {
-            for p in export::export_csv(existing(&file)?, &csv)? {
-                println!("{}", p.display());
+        Inspect::Export {
+            file,
+            csv,
+            tripinfo,
+        } => {
+            let file = existing(&file)?;
+            if let Some(csv) = csv {
+                for p in export::export_csv(file, &csv)? {
+                    println!("{}", p.display());
+                }
+            }
+            if let Some(out) = tripinfo {
+                plant::inspect::tripinfo::write_tripinfo(file, &out)?;
+                println!("{}", out.display());
             }
             Ok(())
         }

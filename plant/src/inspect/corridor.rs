@@ -102,6 +102,10 @@ pub struct CorridorTotals {
     pub travel_time_s: f64,
     pub delay_s: f64,
     pub stops_per_car: f64,
+    /// Standing (below 0.1 m/s) and time lost below the ideal speed, s (SUMO's
+    /// tripinfo `waitingTime`, `timeLoss`).
+    pub waiting_time_s: f64,
+    pub time_loss_s: f64,
     /// Finished trips per hour, from the first of them entering to the last leaving:
     /// what the corridor carried (a run that queues takes longer to carry its demand).
     pub throughput_veh_per_h: f64,
@@ -361,6 +365,8 @@ impl CorridorPass {
 #[derive(Debug, Clone, Copy)]
 pub struct PerCar {
     pub stops: u32,
+    pub waiting_time_s: f64,
+    pub time_loss_s: f64,
     pub fuel_g: f64,
     pub co2_g: f64,
     pub energy_kj: f64,
@@ -443,6 +449,8 @@ fn totals(
         travel_time_s: mean(&|t, _| t.travel_time_s.unwrap_or(0.0)),
         delay_s: mean(&|t, _| t.delay_s.unwrap_or(0.0)),
         stops_per_car: mean(&|_, c| f64::from(c.stops)),
+        waiting_time_s: mean(&|_, c| c.waiting_time_s),
+        time_loss_s: mean(&|_, c| c.time_loss_s),
         throughput_veh_per_h: throughput_veh_per_h(&done),
         trip_km,
         fuel_g_per_km: per_km(&|c| c.fuel_g),
@@ -495,10 +503,13 @@ pub fn table(c: &Corridor) -> String {
     );
     let _ = writeln!(
         s,
-        "  per finished trip: travel time {:.1} s, delay {:.1} s, stops {:.2}; \
-         fuel {:.1} g/km, CO2 {:.1} g/km, fuel energy {:.1} kJ/km over {:.2} km",
+        "  per finished trip: travel time {:.1} s, delay {:.1} s, time loss {:.1} s, \
+         waiting {:.1} s, stops {:.2}; fuel {:.1} g/km, CO2 {:.1} g/km, fuel energy \
+         {:.1} kJ/km over {:.2} km",
         t.travel_time_s,
         t.delay_s,
+        t.time_loss_s,
+        t.waiting_time_s,
         t.stops_per_car,
         t.fuel_g_per_km,
         t.co2_g_per_km,
@@ -549,9 +560,11 @@ pub fn side_by_side(a: &Corridor, b: &Corridor, name_a: &str, name_b: &str) -> S
         "{:<34} {name_a:>10}  {name_b:>10}    change",
         "corridor (per finished trip)"
     );
-    let rows: [(&str, f64, f64, usize); 7] = [
+    let rows: [(&str, f64, f64, usize); 9] = [
         ("travel time (s)", x.travel_time_s, y.travel_time_s, 1),
         ("delay against free flow (s)", x.delay_s, y.delay_s, 1),
+        ("time loss (s)", x.time_loss_s, y.time_loss_s, 1),
+        ("waiting time (s)", x.waiting_time_s, y.waiting_time_s, 1),
         ("stops", x.stops_per_car, y.stops_per_car, 2),
         ("fuel (g/km)", x.fuel_g_per_km, y.fuel_g_per_km, 1),
         ("CO2 (g/km)", x.co2_g_per_km, y.co2_g_per_km, 1),
@@ -718,6 +731,8 @@ mod tests {
         let per_car = vec![
             PerCar {
                 stops: 1,
+                waiting_time_s: 7.0,
+                time_loss_s: 12.0,
                 fuel_g: 100.0,
                 co2_g: 300.0,
                 energy_kj: 4000.0
@@ -740,6 +755,7 @@ mod tests {
         assert_eq!(c.totals.finished, 1);
         assert_eq!(c.totals.delayed_entries, 1);
         assert_eq!(c.totals.travel_time_s, 50.0);
+        assert_eq!((c.totals.waiting_time_s, c.totals.time_loss_s), (7.0, 12.0));
         assert_eq!(c.totals.fuel_g_per_km, 100.0 / (trip_m / 1e3));
         assert!(is_corridor(2, trips.iter()));
     }

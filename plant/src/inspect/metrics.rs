@@ -39,6 +39,13 @@ pub struct VehicleMetrics {
     pub crossed_in_yellow: bool,
     /// Times the car came to a standstill (speed below 0.1 m/s after moving).
     pub stops: u32,
+    /// Time spent standing (below 0.1 m/s) on the road, s: SUMO's tripinfo
+    /// `waitingTime`.
+    pub waiting_time_s: f64,
+    /// Time lost to driving below the ideal speed, s: the sum over steps of
+    /// dt (1 - v / v_ideal), v_ideal the speed limit (a human's times its speed
+    /// factor): SUMO's tripinfo `timeLoss`.
+    pub time_loss_s: f64,
     pub finished: bool,
     /// Fuel energy over the trip (fuel mass x lower heating value), kJ: the paper's
     /// "Energy" (paper-notes, Table V).
@@ -175,6 +182,8 @@ struct Acc {
     moving: bool,
     last_accel: Option<f64>,
     stops: u32,
+    waiting_s: f64,
+    time_loss_s: f64,
     energy_j: f64,
     emissions: Emissions,
     max_speed: f64,
@@ -344,7 +353,14 @@ impl Pass {
                         params.length_m(),
                     );
                 }
-                sensed(&mut self.acc[i], &v, params, &self.classes[i], self.step_s)
+                let ideal_mps = ideal_speed_mps(&self.fleet, i);
+                sensed(
+                    &mut self.acc[i],
+                    &v,
+                    params,
+                    &self.classes[i],
+                    (self.step_s, ideal_mps),
+                )
             }
             "bsm" => self.radio.broadcast(),
             _ => {}
@@ -476,6 +492,8 @@ impl Pass {
                 cross_time_s: a.cross.map(|x| x.0),
                 crossed_in_yellow: a.cross.is_some_and(|x| x.2),
                 stops: a.stops,
+                waiting_time_s: a.waiting_s,
+                time_loss_s: a.time_loss_s,
                 finished: a.trip_finished,
                 energy_kj: classes[i].fuel_energy_kj(&a.emissions),
                 tractive_energy_kj: a.energy_j / 1e3,
@@ -500,6 +518,8 @@ impl Pass {
             .iter()
             .map(|v| PerCar {
                 stops: v.stops,
+                waiting_time_s: v.waiting_time_s,
+                time_loss_s: v.time_loss_s,
                 fuel_g: v.fuel_g,
                 co2_g: v.co2_g,
                 energy_kj: v.energy_kj,
@@ -620,7 +640,7 @@ fn sensed(
     v: &SensedFields,
     p: &shared::fleet::VehicleParams,
     class: &EmissionClass,
-    step_s: f64,
+    (step_s, ideal_mps): (f64, f64),
 ) {
     if a.finished {
         return;
@@ -653,6 +673,12 @@ fn sensed(
         a.moving = false;
     }
     a.last_speed = speed;
+    if speed < STANDSTILL_MPS {
+        a.waiting_s += step_s;
+    }
+    if ideal_mps > 0.0 {
+        a.time_loss_s += step_s * (1.0 - speed / ideal_mps).max(0.0);
+    }
     if v.has_lead == 1
         && let Some(g) = v.gap_m
     {
@@ -662,6 +688,16 @@ fn sensed(
 
 /// Below this speed a car counts as standing (the queues' halting speed too).
 const STANDSTILL_MPS: f64 = crate::inspect::corridor::HALTING_MPS;
+
+/// The speed car `i` would drive on an empty road: the limit, times the driver's
+/// speed factor for a human (SUMO's ideal speed for `timeLoss` includes it).
+fn ideal_speed_mps(fleet: &Fleet, i: usize) -> f64 {
+    let limit = fleet.road.speed_limit_mps;
+    match fleet.cars[i].kind {
+        shared::fleet::VehicleKind::Cav => limit,
+        _ => limit * fleet.human.speed_factor,
+    }
+}
 
 /// The `q` quantile of a histogram (nearest rank, as `percentile`).
 fn percentile_ticks(hist: &BTreeMap<u64, u64>, q: f64) -> u64 {
@@ -721,31 +757,4 @@ fn totals_of(vehicles: &[VehicleMetrics], collisions: u32, red: u32, stalled: u3
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use shared::msg::Sensed;
-
-    /// The fast path reads what serde reads, on what the recorder writes.
-    #[test]
-    fn the_sensed_scan_agrees_with_serde() {
-        let mut s = Sensed {
-            k: 12,
-            lane: 1,
-            finished: 0,
-            has_lead: 1,
-            speed_mps: 12.345678901234567,
-            accel_mps2: -0.5,
-            gap_m: f64::NAN,
-            ..Sensed::default()
-        };
-        for gap in [f64::NAN, 7.25, 1e-7] {
-            s.gap_m = gap;
-            let json = serde_json::to_vec(&s).unwrap();
-            let by_serde: SensedFields = serde_json::from_slice(&json).unwrap();
-            assert_eq!(SensedFields::scan(&json), Some(by_serde));
-        }
-        // Anything else falls back to serde.
-        assert_eq!(SensedFields::scan(br#"{"lane": 1}"#), None);
-        assert_eq!(SensedFields::scan(b"garbage"), None);
-    }
-}
+mod tests;

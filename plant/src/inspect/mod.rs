@@ -7,3 +7,4 @@ pub mod dump;
 pub mod export;
 pub mod metrics;
 pub mod summary;
+pub mod tripinfo;
