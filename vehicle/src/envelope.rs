@@ -274,6 +274,7 @@ impl Envelope {
             return;
         }
         let proof = self.signal_proof(s, inbox, d_m);
+        let was_held = self.hold == LineHold::ForGreen;
         // Once held back for its green, a car stays held until the green begins (or
         // the proof changes): released at the edge of its stopping distance, it would
         // take back speed and be held again, each time a little closer to the line.
@@ -289,6 +290,24 @@ impl Envelope {
             }
             _ => LineHold::Free,
         };
+        // Held at the line for its green, a car rides the edge of its stopping
+        // distance at d_max; if the proof lapses there (a burst of loss turns the SPaT
+        // stale), the softer curve of an unproven signal no longer stops it, and the
+        // proof's own test (braking from now, not from the next command) finds it
+        // committed by a hair. The hold's test, the plant's actuator tick by tick,
+        // says full braking still stops it: it goes on braking fully, held, until a
+        // green is proven again. (Found by a 2 s burst of loss: the cap let go
+        // 0.25 m before the line and the car crept 3 cm over it in red.)
+        if matches!(proof, SignalProof::Unproven | SignalProof::Committed) && was_held {
+            let d_max = self.params.d_max_mps2;
+            if cmd.accel_mps2 > -d_max {
+                cmd.accel_mps2 = -d_max;
+                cmd.mode = Mode::StopAtLine as u8;
+                cmd.reason = ModeReason::SignalUnproven as u8;
+            }
+            self.hold = LineHold::ForGreen;
+            return;
+        }
         let (t_to_green_s, reason) = match (proof, self.hold) {
             (SignalProof::Spat { t_to_green_s }, LineHold::ForGreen) => {
                 (t_to_green_s, ModeReason::AheadOfGreen)
