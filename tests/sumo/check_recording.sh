@@ -7,9 +7,12 @@
 #    it already has exactly that version (the only install),
 # 2. records the paper fleet with Ego-EAD and with Coop-EAD (`plant run`),
 # 3. exports each recording (`plant inspect export FILE --csv DIR`: car_<id>.csv and
-#    emissions.json) and runs cross_check.py on it,
-# 4. prints one summary line per recording and exits 1 if any car's fuel or CO2
-#    differs from SUMO by more than 5 %, 2 if something could not be run.
+#    emissions.json; `--long-csv` and `--fcd`: every car in one CSV and as SUMO FCD
+#    XML) and runs cross_check.py on it,
+# 4. reads the FCD and the long CSV back with SUMO's sumolib (fcd_check.py),
+# 5. prints the summary lines per recording and exits 1 if any car's fuel or CO2
+#    differs from SUMO by more than 5 % or fcd_check finds a difference, 2 if
+#    something could not be run.
 #
 # Environment: SUMO_VENV (the virtualenv), PLANT (default target/release/plant),
 # CHECK_RECORDING_DIR (work here and keep the files; default a temp dir, removed),
@@ -29,6 +32,7 @@ ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 PLANT=${PLANT:-$ROOT/target/release/plant}
 VENV=${SUMO_VENV:-/tmp/sumo-venv}
 CROSS_CHECK=$ROOT/tests/sumo/cross_check.py
+FCD_CHECK=$ROOT/tests/sumo/fcd_check.py
 
 [[ -x $PLANT ]] || die "$PLANT is missing or not executable: build it first with 'cargo build --release'"
 for sibling in rsu vehicle; do
@@ -77,7 +81,7 @@ for policy in ego coop; do
     dir=$WORK/$name
     log=$WORK/$name.log
     cc_log=$WORK/$name.cross_check.log
-    rm -rf "$dir" "$mcap" "$mcap.run.json" "$log" "$cc_log"
+    rm -rf "$dir" "$mcap" "$mcap.run.json" "$log" "$cc_log" "$WORK/$name".{long.csv,fcd.xml,fcd_check.log}
 
     # 2. The run (the paper fleet is the default; the table goes to the log).
     if ! (cd "$ROOT" && "$PLANT" run --quiet --policy "$policy" --out "$mcap") >"$log" 2>&1; then
@@ -86,7 +90,8 @@ for policy in ego coop; do
     fi
 
     # 3. Export, then SUMO on the same trajectories.
-    if ! "$PLANT" inspect export "$mcap" --csv "$dir" >>"$log" 2>&1; then
+    if ! "$PLANT" inspect export "$mcap" --csv "$dir" --long-csv "$WORK/$name.long.csv" \
+        --fcd "$WORK/$name.fcd.xml" >>"$log" 2>&1; then
         cat "$log" >&2
         die "$name: 'plant inspect export' failed"
     fi
@@ -120,6 +125,22 @@ EOF
         status=$((status > 1 ? status : 1))
     elif ((rc != 0)); then
         [[ -n $summary ]] || echo "$name: cross_check.py failed (exit $rc)" >&2
+        status=2
+    fi
+
+    # 4. The long CSV and the FCD XML, read back by SUMO's sumolib.
+    rc=0
+    "$PY" "$FCD_CHECK" --fcd "$WORK/$name.fcd.xml" --long-csv "$WORK/$name.long.csv" --csv-dir "$dir" \
+        >"$WORK/$name.fcd_check.log" 2>&1 || rc=$?
+    if ((rc != 0)) || [[ ${VERBOSE:-0} == 1 ]]; then
+        echo "--- $name: fcd_check.py (exit $rc) ---" >&2
+        cat "$WORK/$name.fcd_check.log" >&2
+    fi
+    fcd_summary=$(grep '^summary: ' "$WORK/$name.fcd_check.log" | tail -n 1 || true)
+    echo "$name, FCD and long CSV read by sumolib: ${fcd_summary#summary: }"
+    if ((rc == 1)); then
+        status=$((status > 1 ? status : 1))
+    elif ((rc != 0)); then
         status=2
     fi
 done

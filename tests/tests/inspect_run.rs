@@ -466,3 +466,78 @@ fn plot_draws_the_diagram_of_a_recording() {
         "{text:.300}"
     );
 }
+
+/// `inspect export --long-csv --fcd` on a real recording: one row per car and tick up
+/// to each trip's end (the per-car CSVs' samples), the FCD's vehicle elements the same
+/// rows, `--period-s 1` a row a second whose fuel still sums to the trip's; a period
+/// that is not a multiple of the step is exit 2 with nothing written.
+#[test]
+fn export_writes_every_car_in_one_long_csv_and_as_sumo_fcd() {
+    let (coop, _) = recordings();
+    let dir = tempfile::tempdir().unwrap();
+    let p = |name: &str| dir.path().join(name);
+    let export = |extra: &[&str]| {
+        let mut c = plant();
+        c.args(["inspect", "export"]).arg(coop).args(extra);
+        run_with_timeout(c, LIMIT)
+    };
+    let (long, fcd, cars) = (p("long.csv"), p("fcd.xml"), p("cars"));
+    let o = export(&[
+        "--csv",
+        cars.to_str().unwrap(),
+        "--long-csv",
+        long.to_str().unwrap(),
+        "--fcd",
+        fcd.to_str().unwrap(),
+    ]);
+    let printed = ok_stdout(&o, "export");
+    assert!(printed.contains(&fcd.display().to_string()), "{printed}");
+
+    let text = std::fs::read_to_string(&long).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("time_s,id,kind,x_m,lane,speed_mps,accel_mps2,mode,fuel_g,co2_g")
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    // As many rows per car as its per-car CSV, in (time, id) order.
+    for id in 1..=16 {
+        let own = std::fs::read_to_string(cars.join(format!("car_{id}.csv"))).unwrap();
+        let n = rows.iter().filter(|r| r[1] == id.to_string()).count();
+        assert_eq!(n, own.lines().count() - 1, "car {id}");
+    }
+    let key = |r: &Vec<&str>| (r[0].parse::<f64>().unwrap(), r[1].parse::<u32>().unwrap());
+    assert!(rows.windows(2).all(|w| key(&w[0]) < key(&w[1])));
+    let fcd_text = std::fs::read_to_string(&fcd).unwrap();
+    assert_eq!(fcd_text.matches("<vehicle ").count(), rows.len());
+    assert!(fcd_text.trim_end().ends_with("</fcd-export>"));
+
+    // A row a second: fewer rows, the same fuel per car.
+    let sparse = p("sparse.csv");
+    ok_stdout(
+        &export(&["--long-csv", sparse.to_str().unwrap(), "--period-s", "1"]),
+        "export --period-s 1",
+    );
+    let fuel_of = |text: &str, id: &str| -> f64 {
+        text.lines()
+            .skip(1)
+            .map(|l| l.split(',').collect::<Vec<_>>())
+            .filter(|r| r[1] == id)
+            .map(|r| r[8].parse::<f64>().unwrap())
+            .sum()
+    };
+    let sparse_text = std::fs::read_to_string(&sparse).unwrap();
+    assert!(sparse_text.lines().count() * 50 < text.lines().count());
+    for id in ["1", "9", "16"] {
+        let (a, b) = (fuel_of(&text, id), fuel_of(&sparse_text, id));
+        assert!((a - b).abs() < 1e-9 * a, "car {id}: {a} vs {b}");
+    }
+
+    // A bad period: exit 2, named, nothing written.
+    let none = p("none.csv");
+    let o = export(&["--long-csv", none.to_str().unwrap(), "--period-s", "0.015"]);
+    assert_eq!(o.status.code(), Some(2), "{o:?}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--period-s 0.015"), "{err}");
+    assert!(!none.exists());
+}

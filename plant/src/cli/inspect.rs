@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use clap::Subcommand;
-use plant::inspect::{compare, dump, export, metrics, summary};
+use plant::inspect::{compare, dump, export, metrics, summary, trajectory};
 use plant::launch::BadArgument;
 use plant::recording::reader::ReadError;
 
@@ -52,9 +52,10 @@ pub enum Inspect {
         json: bool,
     },
     /// Per-car trajectories as CSV (time, lane, distance to the stop line, speed,
-    /// acceleration, controller mode), plus our per-trip fuel and CO2 as JSON; and/or
-    /// the trips as SUMO tripinfo XML.
-    #[command(group(clap::ArgGroup::new("outputs").required(true).multiple(true).args(["csv", "tripinfo"])))]
+    /// acceleration, controller mode), plus our per-trip fuel and CO2 as JSON; all cars
+    /// in one long CSV and as SUMO FCD XML; the trips as SUMO tripinfo XML.
+    #[command(group(clap::ArgGroup::new("outputs").required(true).multiple(true).args(["csv", "tripinfo", "long_csv", "fcd"])))]
+    #[command(group(clap::ArgGroup::new("trajectories").multiple(true).args(["long_csv", "fcd"])))]
     Export {
         file: PathBuf,
         /// Folder to write `car_<id>.csv` and `emissions.json` into.
@@ -64,6 +65,19 @@ pub enum Inspect {
         /// routeLength, waitingTime, waitingCount, timeLoss, departDelay).
         #[arg(long)]
         tripinfo: Option<PathBuf>,
+        /// File to write one CSV row per car and tick into: time_s, id, kind, x_m (on
+        /// the road axis), lane, speed_mps, accel_mps2, mode, and fuel_g, co2_g burnt
+        /// until the car's next row.
+        #[arg(long)]
+        long_csv: Option<PathBuf>,
+        /// File to write the trajectories into as SUMO's floating car data (FCD) XML.
+        #[arg(long)]
+        fcd: Option<PathBuf>,
+        /// A row (CSV) or vehicle element (FCD) per car every this many seconds of sim
+        /// time, a multiple of the run's step (default: every tick, as SUMO's FCD
+        /// writes every step).
+        #[arg(long, requires = "trajectories")]
+        period_s: Option<f64>,
     },
     /// The time-distance diagram (Fig. 9/10 style) of a recording, as PNG and SVG.
     Plot {
@@ -101,8 +115,13 @@ pub fn inspect(what: Inspect) -> Result<()> {
             file,
             csv,
             tripinfo,
+            long_csv,
+            fcd,
+            period_s,
         } => {
             let file = existing(&file)?;
+            // A bad period is found before anything is written.
+            let every_ticks = trajectory::ticks_per_row_of(file, period_s)?;
             if let Some(csv) = csv {
                 for p in export::export_csv(file, &csv)? {
                     println!("{}", p.display());
@@ -111,6 +130,12 @@ pub fn inspect(what: Inspect) -> Result<()> {
             if let Some(out) = tripinfo {
                 plant::inspect::tripinfo::write_tripinfo(file, &out)?;
                 println!("{}", out.display());
+            }
+            let long = trajectory::Outputs { long_csv, fcd };
+            if long.long_csv.is_some() || long.fcd.is_some() {
+                for p in trajectory::export_trajectories(file, &long, every_ticks)? {
+                    println!("{}", p.display());
+                }
             }
             Ok(())
         }

@@ -7,4 +7,7 @@ pub mod dump;
 pub mod export;
 pub mod metrics;
 pub mod summary;
+#[cfg(test)]
+pub(crate) mod test_support;
+pub mod trajectory;
 pub mod tripinfo;

@@ -90,7 +90,7 @@ pub fn write_tripinfo(recording: &Path, out: &Path) -> Result<()> {
 }
 
 /// `text` as an XML attribute value.
-fn escaped(text: &str) -> String {
+pub(crate) fn escaped(text: &str) -> String {
     let mut s = String::with_capacity(text.len());
     for c in text.chars() {
         match c {
