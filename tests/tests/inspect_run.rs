@@ -541,3 +541,68 @@ fn export_writes_every_car_in_one_long_csv_and_as_sumo_fcd() {
     assert!(err.contains("--period-s 0.015"), "{err}");
     assert!(!none.exists());
 }
+
+/// `inspect plot`'s options on a real recording: one lane, a time window, no ids, a
+/// size; a lane the recording does not have and a window that ends before it starts
+/// are exit 2 with nothing drawn.
+#[test]
+fn plot_takes_a_window_lanes_a_size_and_no_labels() {
+    let (coop, _) = recordings();
+    let dir = tempfile::tempdir().unwrap();
+    let plot = |stem: &str, extra: &[&str]| {
+        let mut c = plant();
+        c.args(["inspect", "plot"])
+            .arg(coop)
+            .arg("--out")
+            .arg(dir.path().join(stem))
+            .args(extra);
+        run_with_timeout(c, LIMIT)
+    };
+    let ids = |svg: &str| {
+        // The ids are the texts drawn in a line colour; the axes' are black.
+        svg.split("<text")
+            .skip(1)
+            .filter(|t| !t.contains("fill=\"#000000\""))
+            .count()
+    };
+    ok_stdout(&plot("all", &[]), "plot");
+    let all = std::fs::read_to_string(dir.path().join("all.svg")).unwrap();
+    assert_eq!(ids(&all), 16, "one id per car of the paper fleet");
+
+    let o = plot(
+        "b",
+        &[
+            "--lanes", "b", "--from", "20", "--to", "40", "--size", "1000x600",
+        ],
+    );
+    ok_stdout(&o, "plot --lanes b");
+    let b = std::fs::read_to_string(dir.path().join("b.svg")).unwrap();
+    assert!(b.contains("lane b") && !b.contains("lane a"));
+    assert!(
+        b.contains("width=\"1000\"") && b.contains("height=\"600\""),
+        "{b:.300}"
+    );
+    // Lane b holds 8 of the paper's cars.
+    assert_eq!(ids(&b), 8);
+
+    ok_stdout(&plot("bare", &["--no-labels"]), "plot --no-labels");
+    let bare = std::fs::read_to_string(dir.path().join("bare.svg")).unwrap();
+    assert_eq!(ids(&bare), 0);
+
+    for (stem, args, says) in [
+        ("x", &["--lanes", "z"][..], "no lane \"z\""),
+        (
+            "y",
+            &["--from", "30", "--to", "10"][..],
+            "--from 30 is not before --to 10",
+        ),
+        ("z", &["--size", "10x10"][..], "WIDTHxHEIGHT"),
+    ] {
+        let o = plot(stem, args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {o:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert!(!dir.path().join(format!("{stem}.png")).exists());
+        assert!(!dir.path().join(format!("{stem}.svg")).exists());
+    }
+}

@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use clap::Subcommand;
+use plant::figures::time_distance::PlotOptions;
 use plant::inspect::{compare, dump, export, metrics, summary, trajectory};
 use plant::launch::BadArgument;
 use plant::recording::reader::ReadError;
@@ -88,7 +89,37 @@ pub enum Inspect {
         /// Replace the PNG and SVG if they exist (`compare` draws the same names).
         #[arg(long)]
         force: bool,
+        /// Start of the time window, s of sim time.
+        #[arg(long, value_name = "S")]
+        from: Option<f64>,
+        /// End of the time window, s of sim time.
+        #[arg(long, value_name = "S")]
+        to: Option<f64>,
+        /// The lanes to draw, by name, one panel each in this order (default: all).
+        #[arg(long, value_name = "NAME,...", value_delimiter = ',')]
+        lanes: Option<Vec<String>>,
+        /// Lines only: no vehicle ids.
+        #[arg(long)]
+        no_labels: bool,
+        /// Image size in pixels, WIDTHxHEIGHT (default: 1600 wide, 474 a lane high).
+        #[arg(long, value_name = "WxH", value_parser = parse_size)]
+        size: Option<(u32, u32)>,
     },
+}
+
+/// `--size 1600x1000`.
+fn parse_size(text: &str) -> Result<(u32, u32), String> {
+    let bad =
+        || format!("{text:?}: expected WIDTHxHEIGHT in pixels, e.g. 1600x1000, each 200 to 20000");
+    let (w, h) = text.split_once(['x', 'X']).ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (
+        w.trim().parse().map_err(|_| bad())?,
+        h.trim().parse().map_err(|_| bad())?,
+    );
+    if !(200..=20_000).contains(&w) || !(200..=20_000).contains(&h) {
+        return Err(bad());
+    }
+    Ok((w, h))
 }
 
 pub fn inspect(what: Inspect) -> Result<()> {
@@ -139,7 +170,27 @@ pub fn inspect(what: Inspect) -> Result<()> {
             }
             Ok(())
         }
-        Inspect::Plot { file, out, force } => plot(existing(&file)?, out, force),
+        Inspect::Plot {
+            file,
+            out,
+            force,
+            from,
+            to,
+            lanes,
+            no_labels,
+            size,
+        } => plot(
+            existing(&file)?,
+            out,
+            force,
+            &PlotOptions {
+                from_s: from,
+                to_s: to,
+                lanes,
+                no_labels,
+                size,
+            },
+        ),
     }
 }
 
@@ -234,14 +285,14 @@ fn show_metrics(file: &Path, json: bool) -> Result<()> {
     Ok(())
 }
 
-fn plot(file: &Path, out: Option<PathBuf>, force: bool) -> Result<()> {
+fn plot(file: &Path, out: Option<PathBuf>, force: bool, options: &PlotOptions) -> Result<()> {
     let stem = out.unwrap_or_else(|| file.with_extension(""));
     let drawn = ["png", "svg"].map(|ext| PathBuf::from(format!("{}.{ext}", stem.display())));
     plant::launch::check_fresh(&drawn, force)?;
     let title = format!("{}", file.display());
     // A reader's error names the file; a drawing error is told which recording.
-    let (png, svg) =
-        plant::figures::time_distance::time_distance(file, &stem, &title).map_err(|e| {
+    let (png, svg) = plant::figures::time_distance::time_distance(file, &stem, &title, options)
+        .map_err(|e| {
             if e.chain().any(|c| c.is::<ReadError>()) {
                 e
             } else {

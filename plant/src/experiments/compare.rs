@@ -84,6 +84,7 @@ pub fn compare(
             &r.recording,
             &r.recording.with_extension(""),
             &title,
+            &Default::default(),
         )
         .context("drawing the time-distance diagram")?;
         finished(&PolicyRun {

@@ -1,9 +1,14 @@
 //! Time-distance diagrams, the paper's Fig. 9 and 10: one panel per lane, time on
-//! the x axis, distance on the y axis, one line per vehicle labelled with its id at
-//! its start, and every signal drawn as a red/green/yellow strip along its stop line.
-//! On a corridor, the time-space diagram traffic engineers read: position along the
-//! arterial upwards, one strip per intersection, and with many cars thin lines in
-//! one colour without labels.
+//! the x axis, distance on the y axis, one line per vehicle labelled with its id where
+//! the line ends (moved clear of the other labels and lines, with a leader line back to
+//! the end when it had to move: [`super::labels`]), and every signal drawn as a
+//! red/green/yellow strip along its stop line. On a corridor, the time-space diagram
+//! traffic engineers read: position along the arterial upwards, one strip per
+//! intersection, and with many cars thin lines in one colour, the ids thinned to those
+//! that fit.
+//!
+//! Neighbouring lines in a lane never share a style: eight colours by order of arrival,
+//! then the same eight dashed, then dotted (24 styles before one repeats).
 //!
 //! Text is rendered with DejaVu Sans embedded in the binary (`assets/`, Bitstream
 //! Vera licence) through plotters' `ab_glyph` feature, so no system font or
@@ -19,7 +24,8 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use shared::signal::PhaseState;
 
-use super::style::{FONT, SIZE, register_embedded_font};
+use super::labels;
+use super::style::{FONT, SIZE, raster_shift, register_embedded_font};
 
 /// One vehicle's path through one lane.
 #[derive(Debug, Clone, PartialEq)]
@@ -51,9 +57,11 @@ pub struct SignalStrip {
 /// How vehicle lines are drawn.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Lines {
-    /// Each in a colour of its own by order of arrival, 2 px, with its id at its start.
+    /// Each in a style of its own by order of arrival in its lane, 2 px, every id
+    /// labelled.
     Labelled,
-    /// All thin (1 px) in one colour, no labels: hundreds of cars stay legible.
+    /// All thin (1 px) in one colour, the ids thinned to those that fit: hundreds of
+    /// cars stay legible.
     Dense(RGBColor),
 }
 
@@ -70,6 +78,61 @@ pub struct Diagram<'a> {
     /// What the y axis measures ("distance to stop line (m)").
     pub y_desc: &'a str,
     pub lines: Lines,
+    /// Draw the ids (false: lines only).
+    pub labels: bool,
+    /// The time axis, s: the data's extent where None.
+    pub window: (Option<f64>, Option<f64>),
+    /// Image size, px (None: [`default_size`] for the lanes).
+    pub size: Option<(u32, u32)>,
+}
+
+/// The image size for `lanes` panels: [`SIZE`]'s width, a panel's height per lane.
+pub fn default_size(lanes: usize) -> (u32, u32) {
+    (SIZE.0, TITLE_AREA_PX + PANEL_PX * lanes.max(1) as u32)
+}
+
+/// Where a panel's plot sits in the image, and what it shows: data to pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PanelPx {
+    /// Plot area in image pixels: (left, top, right, bottom).
+    pub area: (i32, i32, i32, i32),
+    pub x: (f64, f64),
+    pub y: (f64, f64),
+}
+
+impl PanelPx {
+    /// The pixel of data point `(t_s, d_m)`, as plotters maps it.
+    pub fn px(&self, (t, d): (f64, f64)) -> (f64, f64) {
+        let (l, top, r, b) = self.area;
+        let w = f64::from(r - l - 1);
+        let h = f64::from(b - top - 1);
+        (
+            f64::from(l) + (t - self.x.0) / (self.x.1 - self.x.0) * w,
+            f64::from(top) + (self.y.1 - d) / (self.y.1 - self.y.0) * h,
+        )
+    }
+}
+
+/// One id as drawn.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DrawnLabel {
+    pub id: u32,
+    pub lane: usize,
+    /// The text's centre, image pixels (the SVG's `x`, `y`).
+    pub center: (f64, f64),
+    pub colour: RGBColor,
+    /// From the line's end to the label, when it sits away from it.
+    pub leader: Option<((f64, f64), (f64, f64))>,
+}
+
+/// What [`time_distance`] wrote and where it put things (the SVG's geometry).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Drawn {
+    pub png: PathBuf,
+    pub svg: PathBuf,
+    pub size: (u32, u32),
+    pub panels: Vec<PanelPx>,
+    pub labels: Vec<DrawnLabel>,
 }
 
 const TITLE_PX: u32 = 32;
@@ -77,7 +140,11 @@ const TITLE_AREA_PX: u32 = 52;
 const CAPTION_PX: u32 = 26;
 const AXIS_DESC_PX: u32 = 21;
 const TICK_PX: u32 = 18;
-const ID_PX: u32 = 18;
+const ID_PX: u32 = 16;
+/// A dense diagram's ids.
+const DENSE_ID_PX: u32 = 13;
+/// One lane's panel height in the default size, px.
+const PANEL_PX: u32 = 474;
 /// Lines are simplified to within this many pixels before drawing (plotters
 /// rasterises thick polylines with integer vertices, so dense samples wobble).
 const SIMPLIFY_PX: f64 = 0.4;
@@ -94,6 +161,19 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(0, 0, 140),
 ];
 
+/// Dash patterns (dash, gap in px; None: solid), taken in turn after each round of
+/// the palette.
+const DASHES: [Option<(u32, u32)>; 3] = [None, Some((9, 5)), Some((2, 4))];
+
+/// The style of the `rank`-th line of a lane (by order of arrival): neighbours differ
+/// in colour, lines of one colour in dashes, for 24 lines.
+pub fn line_style(rank: usize) -> (RGBColor, Option<(u32, u32)>) {
+    (
+        PALETTE[rank % PALETTE.len()],
+        DASHES[(rank / PALETTE.len()) % DASHES.len()],
+    )
+}
+
 fn signal_colour(state: PhaseState) -> RGBColor {
     match state {
         PhaseState::Red => RGBColor(214, 39, 40),
@@ -102,14 +182,17 @@ fn signal_colour(state: PhaseState) -> RGBColor {
     }
 }
 
-/// Writes `<stem>.png` and `<stem>.svg`; returns both paths.
+/// Writes `<stem>.png` and `<stem>.svg`; returns both paths and the SVG's geometry.
 ///
 /// `stem` gets the extension appended (a stem `out/run.1` gives `out/run.1.png`);
 /// its parent directory is created if missing. Every trajectory's `lane` must index
 /// `diagram.lanes`, which must not be empty. Non-finite points are skipped.
-pub fn time_distance(diagram: &Diagram, stem: &Path) -> Result<(PathBuf, PathBuf)> {
+pub fn time_distance(diagram: &Diagram, stem: &Path) -> Result<Drawn> {
     register_embedded_font()?;
     let frame = Frame::new(diagram)?;
+    let size = diagram
+        .size
+        .unwrap_or_else(|| default_size(diagram.lanes.len()));
     let png = with_suffix(stem, ".png");
     let svg = with_suffix(stem, ".svg");
     if let Some(parent) = stem.parent().filter(|p| !p.as_os_str().is_empty()) {
@@ -118,19 +201,26 @@ pub fn time_distance(diagram: &Diagram, stem: &Path) -> Result<(PathBuf, PathBuf
     }
 
     {
-        let root = BitMapBackend::new(&png, SIZE).into_drawing_area();
+        let root = BitMapBackend::new(&png, size).into_drawing_area();
         draw(&root, diagram, &frame, true).with_context(|| format!("drawing {}", png.display()))?;
         root.present()
             .with_context(|| format!("writing {}", png.display()))?;
     }
-    {
-        let root = SVGBackend::new(&svg, SIZE).into_drawing_area();
-        draw(&root, diagram, &frame, false)
+    let (panels, labels) = {
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
+        let drawn = draw(&root, diagram, &frame, false)
             .with_context(|| format!("drawing {}", svg.display()))?;
         root.present()
             .with_context(|| format!("writing {}", svg.display()))?;
-    }
-    Ok((png, svg))
+        drawn
+    };
+    Ok(Drawn {
+        png,
+        svg,
+        size,
+        panels,
+        labels,
+    })
 }
 
 fn with_suffix(stem: &Path, suffix: &str) -> PathBuf {
@@ -215,15 +305,19 @@ impl Frame {
         if t0 > t1 {
             (t0, t1) = (0.0, 1.0);
         }
+        let windowed = diagram.window.0.is_some() || diagram.window.1.is_some();
+        t0 = diagram.window.0.unwrap_or(t0);
+        t1 = diagram.window.1.unwrap_or(t1);
         if t1 - t0 < 1e-9 {
             (t0, t1) = (t0 - 1.0, t1 + 1.0);
         }
         let span_t = t1 - t0;
         let span_d = if d1 - d0 < 1e-9 { 1.0 } else { d1 - d0 };
+        let pad_t = if windowed { 0.0 } else { 0.01 * span_t };
         Ok(Self {
-            x: (t0 - 0.01 * span_t, t1 + 0.01 * span_t),
-            // Headroom at the top for the id labels at the lines' starts.
-            y: (d0 - 0.05 * span_d, d1 + 0.12 * span_d),
+            x: (t0 - pad_t, t1 + pad_t),
+            // Room above and below for the ids at the lines' ends.
+            y: (d0 - 0.08 * span_d, d1 + 0.08 * span_d),
         })
     }
 }
@@ -277,10 +371,6 @@ fn simplify(pts: &[(f64, f64)], scale: (f64, f64), tol: f64) -> Vec<(f64, f64)> 
         .collect()
 }
 
-fn overlaps(a: (i32, i32, i32, i32), b: (i32, i32, i32, i32)) -> bool {
-    a.0 < b.2 && b.0 < a.2 && a.1 < b.3 && b.1 < a.3
-}
-
 /// Each stop line, then its signal's strip on it.
 fn draw_signals<DB: DrawingBackend>(
     chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
@@ -313,13 +403,14 @@ where
 
 /// `raster` is true for the bitmap backend: plotters' ab_glyph rasteriser draws a
 /// vertically centred label about 0.27 em above its anchor (the SVG backend leaves
-/// centring to the viewer), so the y tick labels are moved down to match their ticks.
+/// centring to the viewer), so the y tick labels and the ids are moved down to match.
+/// Returns each panel's geometry and the ids as placed.
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     diagram: &Diagram,
     frame: &Frame,
     raster: bool,
-) -> Result<()>
+) -> Result<(Vec<PanelPx>, Vec<DrawnLabel>)>
 where
     DB::ErrorType: 'static,
 {
@@ -336,6 +427,8 @@ where
     let panels = body.split_evenly((diagram.lanes.len(), 1));
     let (x0, x1) = frame.x;
     let (y0, y1) = frame.y;
+    let mut geometry = Vec::with_capacity(diagram.lanes.len());
+    let mut labels = Vec::new();
 
     for (lane, (panel, name)) in panels.iter().zip(diagram.lanes).enumerate() {
         let last = lane + 1 == diagram.lanes.len();
@@ -350,11 +443,7 @@ where
         let mut mesh = chart.configure_mesh();
         mesh.x_labels(15)
             .y_labels(12)
-            .y_label_offset(if raster {
-                (0.27 * f64::from(TICK_PX)).round() as i32
-            } else {
-                0
-            })
+            .y_label_offset(if raster { raster_shift(TICK_PX) } else { 0 })
             .x_label_formatter(&tick)
             .y_label_formatter(&tick)
             .label_style((FONT, TICK_PX))
@@ -369,386 +458,161 @@ where
 
         draw_signals(&mut chart, diagram.signals, frame)?;
 
-        // Vehicles, in order of their first point so labels stack predictably.
-        let mut vehicles: Vec<(&Trajectory, Vec<(f64, f64)>)> = diagram
-            .trajectories
-            .iter()
-            .filter(|t| t.lane == lane)
-            .map(|t| (t, t.points.iter().copied().filter(finite).collect()))
-            .filter(|(_, pts): &(_, Vec<_>)| !pts.is_empty())
-            .collect();
-        vehicles.sort_by(|a, b| a.1[0].0.total_cmp(&b.1[0].0).then(a.0.id.cmp(&b.0.id)));
-
-        let (pw, ph) = chart.plotting_area().dim_in_pixel();
-        let px_scale = (
-            f64::from(pw.max(1)) / (x1 - x0),
-            f64::from(ph.max(1)) / (y1 - y0),
-        );
-        let mut placed: Vec<(i32, i32, i32, i32)> = Vec::new();
-        for (rank, (t, pts)) in vehicles.iter().enumerate() {
-            let (colour, width) = match diagram.lines {
-                // By order of arrival in the lane, so neighbouring lines differ.
-                Lines::Labelled => (PALETTE[rank % PALETTE.len()], 2),
-                Lines::Dense(colour) => (colour, 1),
-            };
-            let start = pts[0];
-            chart.draw_series(LineSeries::new(
-                simplify(pts, px_scale, SIMPLIFY_PX),
-                colour.stroke_width(width),
-            ))?;
-            if diagram.lines != Lines::Labelled {
-                continue;
-            }
-
-            // Id label above the start; moved up a row while it would overlap another.
-            let text = t.id.to_string();
-            let style = TextStyle::from((FONT, ID_PX))
-                .color(&colour)
-                .pos(Pos::new(HPos::Center, VPos::Bottom));
-            let (w, h) = panel.estimate_text_size(&text, &style)?;
-            let (w, h) = (w as i32 + 2, h as i32 + 2);
-            let (px, py) = chart.backend_coord(&start);
-            let boxed = |row: i32| {
-                let bottom = py - 4 - row * h;
-                (px - w / 2, bottom - h, px + w / 2, bottom)
-            };
-            let row = (0..4)
-                .find(|&r| placed.iter().all(|&b| !overlaps(b, boxed(r))))
-                .unwrap_or(0);
-            placed.push(boxed(row));
-            chart.draw_series(std::iter::once(
-                EmptyElement::at(start) + Text::new(text, (0, -4 - row * h), style),
-            ))?;
+        let (xr, yr) = chart.plotting_area().get_pixel_range();
+        let px = PanelPx {
+            area: (xr.start, yr.start, xr.end, yr.end),
+            x: frame.x,
+            y: frame.y,
+        };
+        geometry.push(px);
+        let lines = draw_vehicles(&mut chart, diagram, lane, &px)?;
+        if diagram.labels {
+            labels.extend(draw_labels(root, diagram, lane, &px, &lines, raster)?);
         }
     }
-    Ok(())
+    Ok((geometry, labels))
+}
+
+/// One vehicle line as drawn, in image pixels.
+struct DrawnLine {
+    id: u32,
+    colour: RGBColor,
+    px: Vec<(f64, f64)>,
+}
+
+/// Lane `lane`'s vehicles, in order of their first point (the order of arrival their
+/// styles follow). Returns the lines in pixels, in the order their ends come.
+fn draw_vehicles<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    diagram: &Diagram,
+    lane: usize,
+    px: &PanelPx,
+) -> Result<Vec<DrawnLine>>
+where
+    DB::ErrorType: 'static,
+{
+    let mut vehicles: Vec<(&Trajectory, Vec<(f64, f64)>)> = diagram
+        .trajectories
+        .iter()
+        .filter(|t| t.lane == lane)
+        .map(|t| (t, t.points.iter().copied().filter(finite).collect()))
+        .filter(|(_, pts): &(_, Vec<_>)| !pts.is_empty())
+        .collect();
+    vehicles.sort_by(|a, b| a.1[0].0.total_cmp(&b.1[0].0).then(a.0.id.cmp(&b.0.id)));
+
+    let (x0, x1) = px.x;
+    let (y0, y1) = px.y;
+    let scale = (
+        f64::from((px.area.2 - px.area.0).max(1)) / (x1 - x0),
+        f64::from((px.area.3 - px.area.1).max(1)) / (y1 - y0),
+    );
+    let mut drawn = Vec::with_capacity(vehicles.len());
+    for (rank, (t, pts)) in vehicles.iter().enumerate() {
+        let ((colour, dash), width) = match diagram.lines {
+            Lines::Labelled => (line_style(rank), 2),
+            Lines::Dense(colour) => ((colour, None), 1),
+        };
+        let simple = simplify(pts, scale, SIMPLIFY_PX);
+        let style = colour.stroke_width(width);
+        match dash {
+            None => chart.draw_series(LineSeries::new(simple.iter().copied(), style))?,
+            Some((on, off)) => chart.draw_series(DashedLineSeries::new(
+                simple.iter().copied(),
+                on,
+                off,
+                style,
+            ))?,
+        };
+        drawn.push(DrawnLine {
+            id: t.id,
+            colour,
+            px: pts.iter().map(|&p| px.px(p)).collect(),
+        });
+    }
+    // Labels are placed in the order the lines end: left to right along the ends.
+    drawn.sort_by(|a, b| {
+        let end = |l: &DrawnLine| l.px.last().map_or(0.0, |p| p.0);
+        end(a).total_cmp(&end(b)).then(a.id.cmp(&b.id))
+    });
+    Ok(drawn)
+}
+
+/// The ids of one panel's lines at their ends ([`labels::place`]), with leader lines.
+fn draw_labels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    diagram: &Diagram,
+    lane: usize,
+    px: &PanelPx,
+    lines: &[DrawnLine],
+    raster: bool,
+) -> Result<Vec<DrawnLabel>>
+where
+    DB::ErrorType: 'static,
+{
+    let (font_px, crowding) = match diagram.lines {
+        Lines::Labelled => (ID_PX, labels::Crowding::PlaceAll),
+        Lines::Dense(_) => (DENSE_ID_PX, labels::Crowding::Thin),
+    };
+    let mut requests = Vec::with_capacity(lines.len());
+    for (i, l) in lines.iter().enumerate() {
+        let style = TextStyle::from((FONT, font_px));
+        let (w, h) = root.estimate_text_size(&l.id.to_string(), &style)?;
+        let end = *l.px.last().expect("lines have points");
+        requests.push(labels::Request {
+            size: (f64::from(w) + 2.0, f64::from(h) + 2.0),
+            anchor: end,
+            heading: heading(&l.px),
+            line: i,
+        });
+    }
+    let area = (
+        f64::from(px.area.0),
+        f64::from(px.area.1),
+        f64::from(px.area.2),
+        f64::from(px.area.3),
+    );
+    let obstacles: Vec<Vec<(f64, f64)>> = lines.iter().map(|l| l.px.clone()).collect();
+    let shift = if raster { raster_shift(font_px) } else { 0 };
+    let mut out = Vec::new();
+    for p in labels::place(&requests, &obstacles, area, crowding) {
+        let line = &lines[p.request];
+        let round = |q: (f64, f64)| (q.0.round() as i32, q.1.round() as i32);
+        if let Some((from, to)) = p.leader {
+            root.draw(&PathElement::new(
+                vec![round(from), round(to)],
+                line.colour.stroke_width(1),
+            ))?;
+        }
+        let style = TextStyle::from((FONT, font_px))
+            .color(&line.colour)
+            .pos(Pos::new(HPos::Center, VPos::Center));
+        let (cx, cy) = round(p.center);
+        root.draw_text(&line.id.to_string(), &style, (cx, cy + shift))?;
+        out.push(DrawnLabel {
+            id: line.id,
+            lane,
+            center: (f64::from(cx), f64::from(cy)),
+            colour: line.colour,
+            leader: p.leader,
+        });
+    }
+    Ok(out)
+}
+
+/// The direction a pixel line goes at its end: from about 12 px back to the end.
+fn heading(px: &[(f64, f64)]) -> (f64, f64) {
+    let Some(&end) = px.last() else {
+        return (0.0, 0.0);
+    };
+    let back = px
+        .iter()
+        .rev()
+        .find(|p| labels::distance(**p, end) >= 12.0)
+        .or(px.first())
+        .copied()
+        .unwrap_or(end);
+    (end.0 - back.0, end.1 - back.1)
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    struct TempDir(PathBuf);
-
-    impl TempDir {
-        fn new(name: &str) -> Self {
-            let nanos = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_nanos())
-                .unwrap_or(0);
-            let dir = std::env::temp_dir()
-                .join(format!("plant-plot-{name}-{}-{nanos}", std::process::id()));
-            std::fs::create_dir_all(&dir).unwrap();
-            Self(dir)
-        }
-    }
-
-    impl Drop for TempDir {
-        fn drop(&mut self) {
-            // Set PLANT_PLOT_KEEP to look at the images afterwards.
-            if std::env::var_os("PLANT_PLOT_KEEP").is_none() {
-                let _ = std::fs::remove_dir_all(&self.0);
-            } else {
-                eprintln!("kept {}", self.0.display());
-            }
-        }
-    }
-
-    const DISTANCE: &str = "distance to stop line (m)";
-
-    /// One signal, at the stop line (distance 0).
-    fn at_line(bands: &[SignalBand]) -> Vec<SignalStrip> {
-        vec![SignalStrip {
-            at_m: 0.0,
-            bands: bands.to_vec(),
-        }]
-    }
-
-    /// A fixed-time plan: red 30 s, green 27 s, yellow 3 s, from t = 0.
-    fn plan(until: f64) -> Vec<SignalBand> {
-        let phases = [
-            (PhaseState::Red, 30.0),
-            (PhaseState::Green, 27.0),
-            (PhaseState::Yellow, 3.0),
-        ];
-        let mut bands = Vec::new();
-        let mut t = 0.0;
-        'outer: loop {
-            for (state, dur) in phases {
-                if t >= until {
-                    break 'outer;
-                }
-                bands.push(SignalBand {
-                    start_s: t,
-                    end_s: t + dur,
-                    state,
-                });
-                t += dur;
-            }
-        }
-        bands
-    }
-
-    /// Constant speed `v` from distance `d0` at time `t0`, sampled every 0.5 s.
-    fn cruise(id: u32, lane: usize, t0: f64, d0: f64, v: f64, until: f64) -> Trajectory {
-        let points = (0..)
-            .map(|k| t0 + 0.5 * k as f64)
-            .take_while(|&t| t <= until)
-            .map(|t| (t, d0 - v * (t - t0)))
-            .collect();
-        Trajectory { id, lane, points }
-    }
-
-    /// Brakes to a stop at the line during red, waits, leaves at green.
-    fn stop_and_go(id: u32, lane: usize, until: f64) -> Trajectory {
-        let (v, a) = (12.0, 1.5);
-        let t_stop = v / a; // 8 s of braking
-        let d_brake = v * v / (2.0 * a); // 48 m
-        let t0 = 5.0;
-        let t_brake = t0 + (250.0 - d_brake) / v;
-        let mut points = Vec::new();
-        let mut t = t0;
-        while t <= until {
-            let d = if t < t_brake {
-                250.0 - v * (t - t0)
-            } else if t < t_brake + t_stop {
-                let s = t - t_brake;
-                d_brake - (v * s - 0.5 * a * s * s)
-            } else if t < 31.0 {
-                0.0
-            } else {
-                // 2 m/s² back to 12 m/s (6 s, 36 m), then cruise.
-                let s = t - 31.0;
-                if s < 6.0 {
-                    -(s * s)
-                } else {
-                    -(36.0 + 12.0 * (s - 6.0))
-                }
-            };
-            points.push((t, d));
-            t += 0.5;
-        }
-        Trajectory { id, lane, points }
-    }
-
-    fn synthetic() -> (Vec<String>, Vec<Trajectory>, Vec<SignalBand>) {
-        let lanes = vec!["a".to_string(), "b".to_string()];
-        let trajectories = vec![
-            cruise(1, 0, 0.0, 400.0, 12.0, 45.0),
-            stop_and_go(2, 0, 60.0),
-            cruise(3, 1, 28.0, 260.0, 11.0, 60.0),
-        ];
-        (lanes, trajectories, plan(60.0))
-    }
-
-    #[test]
-    fn draws_png_and_svg() {
-        let dir = TempDir::new("draw");
-        let (lanes, trajectories, signal) = synthetic();
-        let diagram = Diagram {
-            title: "Vehicle trajectories (synthetic)",
-            lanes: &lanes,
-            trajectories: &trajectories,
-            signals: &at_line(&signal),
-            y_desc: DISTANCE,
-            lines: Lines::Labelled,
-        };
-        let (png, svg) = time_distance(&diagram, &dir.0.join("fig")).unwrap();
-        assert_eq!(png, dir.0.join("fig.png"));
-        assert_eq!(svg, dir.0.join("fig.svg"));
-
-        let bytes = std::fs::read(&png).unwrap();
-        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
-        assert_eq!(&bytes[12..16], b"IHDR");
-        let be = |i: usize| u32::from_be_bytes(bytes[i..i + 4].try_into().unwrap());
-        assert_eq!((be(16), be(20)), SIZE);
-        assert!(bytes.len() > 20_000, "PNG only {} bytes", bytes.len());
-
-        let text = std::fs::read_to_string(&svg).unwrap();
-        assert!(text.starts_with("<svg"), "{}", &text[..text.len().min(80)]);
-        for needle in [
-            "lane a",
-            "lane b",
-            "distance to stop line (m)",
-            "time (s)",
-            "Vehicle trajectories (synthetic)",
-        ] {
-            assert!(text.contains(needle), "SVG lacks {needle:?}");
-        }
-        assert!(text.contains("<polyline") || text.contains("<path"));
-        // The signal strip: one rectangle per band, in the signal colours.
-        assert!(text.contains("#D62728"), "no red band");
-        assert!(text.contains("#2CA02C"), "no green band");
-        assert!(text.contains("#FABE00"), "no yellow band");
-        // The id labels.
-        let texts: Vec<&str> = text
-            .split("</text>")
-            .filter_map(|chunk| chunk.rsplit_once('>').map(|(_, t)| t.trim()))
-            .collect();
-        for id in ["1", "2", "3"] {
-            assert!(texts.contains(&id), "no label {id}");
-        }
-    }
-
-    #[test]
-    fn many_vehicles() {
-        let dir = TempDir::new("many");
-        let lanes = vec!["a".to_string(), "b".to_string()];
-        let trajectories: Vec<_> = (0..40)
-            .map(|i| {
-                cruise(
-                    i,
-                    (i % 2) as usize,
-                    1.5 * i as f64,
-                    300.0,
-                    10.0 + (i % 5) as f64,
-                    120.0,
-                )
-            })
-            .collect();
-        let signal = plan(120.0);
-        let diagram = Diagram {
-            title: "Vehicle trajectories of Coop-EAD",
-            lanes: &lanes,
-            trajectories: &trajectories,
-            signals: &at_line(&signal),
-            y_desc: DISTANCE,
-            lines: Lines::Labelled,
-        };
-        let (png, svg) = time_distance(&diagram, &dir.0.join("many")).unwrap();
-        assert!(std::fs::metadata(png).unwrap().len() > 20_000);
-        assert!(
-            std::fs::read_to_string(svg)
-                .unwrap()
-                .contains(">\n39\n</text>")
-        );
-    }
-
-    #[test]
-    fn rejects_bad_lanes() {
-        let dir = TempDir::new("bad");
-        let (lanes, mut trajectories, signal) = synthetic();
-        trajectories[0].lane = 2;
-        let diagram = Diagram {
-            title: "",
-            lanes: &lanes,
-            trajectories: &trajectories,
-            signals: &at_line(&signal),
-            y_desc: DISTANCE,
-            lines: Lines::Labelled,
-        };
-        assert!(time_distance(&diagram, &dir.0.join("x")).is_err());
-        let diagram = Diagram {
-            lanes: &[],
-            trajectories: &[],
-            ..diagram
-        };
-        assert!(time_distance(&diagram, &dir.0.join("y")).is_err());
-    }
-
-    #[test]
-    fn signal_only_and_empty_points() {
-        let dir = TempDir::new("empty");
-        let lanes = vec!["lane 1".to_string()];
-        let trajectories = vec![Trajectory {
-            id: 7,
-            lane: 0,
-            points: vec![(f64::NAN, 1.0)],
-        }];
-        let signal = plan(60.0);
-        let diagram = Diagram {
-            title: "no vehicles",
-            lanes: &lanes,
-            trajectories: &trajectories,
-            signals: &at_line(&signal),
-            y_desc: DISTANCE,
-            lines: Lines::Labelled,
-        };
-        let (png, svg) = time_distance(&diagram, &dir.0.join("sub/dir/fig")).unwrap();
-        assert!(png.exists());
-        let text = std::fs::read_to_string(svg).unwrap();
-        assert!(text.contains("lane 1") && !text.contains("lane lane"));
-    }
-
-    #[test]
-    fn frame_covers_data_and_stop_line() {
-        let (lanes, trajectories, signal) = synthetic();
-        let diagram = Diagram {
-            title: "",
-            lanes: &lanes,
-            trajectories: &trajectories,
-            signals: &at_line(&signal),
-            y_desc: DISTANCE,
-            lines: Lines::Labelled,
-        };
-        let f = Frame::new(&diagram).unwrap();
-        assert!(f.x.0 < 0.0 && f.x.1 > 60.0);
-        assert!(f.y.0 < -30.0 && f.y.1 > 400.0);
-        assert_eq!(lane_title("a"), "lane a");
-        assert_eq!(lane_title("Lane B"), "Lane B");
-        assert_eq!(tick(&-0.0), "0");
-        assert_eq!(tick(&2.5), "2.5");
-    }
-
-    /// A corridor: one strip per signal at its own line (twice the red bands of one),
-    /// dense lines without labels.
-    #[test]
-    fn a_corridor_draws_every_signal_and_dense_lines() {
-        let dir = TempDir::new("corridor");
-        let lanes = vec!["a".to_string()];
-        let trajectories: Vec<_> = (0..80)
-            .map(|i| cruise(i, 0, 1.5 * i as f64, 0.0, -0.5, 120.0))
-            .collect();
-        let bands = plan(120.0);
-        let one = at_line(&bands);
-        let two = vec![
-            one[0].clone(),
-            SignalStrip {
-                at_m: 250.0,
-                bands: bands.clone(),
-            },
-        ];
-        let draw = |signals: &[SignalStrip], name: &str| {
-            let diagram = Diagram {
-                title: "corridor",
-                lanes: &lanes,
-                trajectories: &trajectories,
-                signals,
-                y_desc: "position along the arterial (m)",
-                lines: Lines::Dense(RGBColor(31, 119, 180)),
-            };
-            let f = Frame::new(&diagram).unwrap();
-            let (_, svg) = time_distance(&diagram, &dir.0.join(name)).unwrap();
-            (f, std::fs::read_to_string(svg).unwrap())
-        };
-        let (_, one_svg) = draw(&one, "one");
-        let (frame, two_svg) = draw(&two, "two");
-        let reds = |svg: &str| svg.matches("#D62728").count();
-        assert!(reds(&one_svg) > 0);
-        assert_eq!(reds(&two_svg), 2 * reds(&one_svg));
-        assert!(frame.y.1 > 250.0, "{frame:?}");
-        assert!(two_svg.contains("position along the arterial (m)"));
-        assert!(
-            !two_svg.contains(">\n79\n</text>"),
-            "dense lines have no labels"
-        );
-    }
-
-    #[test]
-    fn simplify_keeps_shape() {
-        let line: Vec<_> = (0..100).map(|i| (i as f64, 2.0 * i as f64)).collect();
-        assert_eq!(
-            simplify(&line, (1.0, 1.0), 0.4),
-            vec![(0.0, 0.0), (99.0, 198.0)]
-        );
-        let corner = [(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (2.0, 1.0), (2.0, 2.0)];
-        assert_eq!(
-            simplify(&corner, (10.0, 10.0), 0.4),
-            vec![(0.0, 0.0), (2.0, 0.0), (2.0, 2.0)]
-        );
-        // Below the tolerance in pixels, a bump is dropped.
-        let bump = [(0.0, 0.0), (1.0, 0.01), (2.0, 0.0)];
-        assert_eq!(simplify(&bump, (10.0, 10.0), 0.4).len(), 2);
-        assert_eq!(simplify(&bump, (100.0, 100.0), 0.4).len(), 3);
-    }
-}
+mod tests;

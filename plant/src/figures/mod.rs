@@ -2,5 +2,6 @@
 //! the one drawing style ([`style`]) the sweep plots use too.
 
 pub mod diagram;
+pub mod labels;
 pub mod style;
 pub mod time_distance;

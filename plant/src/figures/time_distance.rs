@@ -10,19 +10,68 @@ use shared::msg::Sensed;
 
 use plotters::style::RGBColor;
 
+use crate::BadArgument;
 use crate::figures::diagram::{self, Diagram, Lines, SignalBand, SignalStrip, Trajectory};
 use crate::recording::reader::{ReadError, run_fleet, run_metadata};
 
 /// One point per this many sim seconds is plenty for a figure (and keeps SVGs small).
 const SAMPLE_S: f64 = 0.1;
 
-/// With more cars than this, lines are thin, in the policy's colour, unlabelled.
+/// With more cars than this, lines are thin, in the policy's colour, ids thinned.
 const LABELLED_UP_TO: usize = 60;
 
+/// What of a recording the diagram shows, and how (`plant inspect plot`'s options).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PlotOptions {
+    /// The time window, s (None: from the first sample, to the last).
+    pub from_s: Option<f64>,
+    pub to_s: Option<f64>,
+    /// The lanes to draw, by name, in this order (None: all).
+    pub lanes: Option<Vec<String>>,
+    /// Lines only, no ids.
+    pub no_labels: bool,
+    /// Image size, px (None: grows with the lanes).
+    pub size: Option<(u32, u32)>,
+}
+
+impl PlotOptions {
+    /// The panels to draw, as indices into the fleet's lanes; a name the fleet does not
+    /// have, or a window that ends before it starts, is the user's error.
+    fn lanes_of(&self, fleet_lanes: &[String]) -> Result<Vec<usize>, BadArgument> {
+        if let (Some(a), Some(b)) = (self.from_s, self.to_s)
+            && a >= b
+        {
+            return Err(BadArgument(format!("--from {a} is not before --to {b}")));
+        }
+        let Some(names) = &self.lanes else {
+            return Ok((0..fleet_lanes.len()).collect());
+        };
+        names
+            .iter()
+            .map(|n| {
+                fleet_lanes.iter().position(|l| l == n).ok_or_else(|| {
+                    BadArgument(format!(
+                        "--lanes: the recording has no lane {n:?} (its lanes: {})",
+                        fleet_lanes.join(", ")
+                    ))
+                })
+            })
+            .collect()
+    }
+}
+
 /// Draw the diagram of `recording` to `<stem>.png` and `<stem>.svg`.
-pub fn time_distance(recording: &Path, stem: &Path, title: &str) -> Result<(PathBuf, PathBuf)> {
+pub fn time_distance(
+    recording: &Path,
+    stem: &Path,
+    title: &str,
+    options: &PlotOptions,
+) -> Result<(PathBuf, PathBuf)> {
     let meta = run_metadata(recording)?;
     let fleet = run_fleet(recording)?;
+    let shown = options.lanes_of(&fleet.road.lanes)?;
+    let in_window =
+        |t: f64| options.from_s.is_none_or(|a| t >= a) && options.to_s.is_none_or(|b| t <= b);
     let step_s: f64 = meta
         .get("step_s")
         .and_then(|s| s.parse().ok())
@@ -58,7 +107,7 @@ pub fn time_distance(recording: &Path, stem: &Path, title: &str) -> Result<(Path
         }
         let v: Sensed = serde_json::from_slice(&msg.data)
             .with_context(|| format!("decoding a message on {topic}"))?;
-        if v.finished == 1 || !v.k.is_multiple_of(every) {
+        if v.finished == 1 || !v.k.is_multiple_of(every) || !in_window(v.t_s) {
             return Ok(true);
         }
         let Some(t) = trajectories.iter_mut().find(|t| t.id == v.id) else {
@@ -74,32 +123,28 @@ pub fn time_distance(recording: &Path, stem: &Path, title: &str) -> Result<(Path
     if let Some(w) = ending.warning(recording) {
         eprintln!("{w}");
     }
-    let signals: Vec<SignalStrip> = fleet
-        .intersections
-        .iter()
-        .map(|i| SignalStrip {
-            at_m: y_of(i.stop_line_m),
-            bands: i
-                .signal
-                .events_after(0.0)
-                .take_while(|(_, start, _)| *start < end_s)
-                .map(|(state, start, end)| SignalBand {
-                    start_s: start.max(0.0),
-                    end_s: end.min(end_s),
-                    state,
-                })
-                .collect(),
+    // The lanes shown, renumbered as their panels.
+    let trajectories: Vec<Trajectory> = trajectories
+        .into_iter()
+        .filter(|t| !t.points.is_empty())
+        .filter_map(|t| {
+            let panel = shown.iter().position(|&l| l == t.lane)?;
+            Some(Trajectory { lane: panel, ..t })
         })
         .collect();
+    let lanes: Vec<String> = shown.iter().map(|&l| fleet.road.lanes[l].clone()).collect();
+    let start_s = options.from_s.unwrap_or(0.0);
+    let end_s = options.to_s.unwrap_or(end_s);
+    let signals = signal_strips(&fleet, (start_s, end_s), y_of);
     let lines = if trajectories.len() <= LABELLED_UP_TO {
         Lines::Labelled
     } else {
         Lines::Dense(policy_colour(meta.get("policy").map(String::as_str)))
     };
-    diagram::time_distance(
+    let drawn = diagram::time_distance(
         &Diagram {
             title,
-            lanes: &fleet.road.lanes,
+            lanes: &lanes,
             trajectories: &trajectories,
             signals: &signals,
             y_desc: if corridor {
@@ -108,9 +153,39 @@ pub fn time_distance(recording: &Path, stem: &Path, title: &str) -> Result<(Path
                 "distance to stop line (m)"
             },
             lines,
+            labels: !options.no_labels,
+            window: (options.from_s, options.to_s),
+            size: options.size,
         },
         stem,
-    )
+    )?;
+    Ok((drawn.png, drawn.svg))
+}
+
+/// Every signal's states over `[start_s, end_s)`, each at its stop line on the y axis.
+fn signal_strips(
+    fleet: &shared::fleet::Fleet,
+    (start_s, end_s): (f64, f64),
+    y_of: impl Fn(f64) -> f64,
+) -> Vec<SignalStrip> {
+    fleet
+        .intersections
+        .iter()
+        .map(|i| SignalStrip {
+            at_m: y_of(i.stop_line_m),
+            bands: i
+                .signal
+                .events_after(0.0)
+                .take_while(|(_, start, _)| *start < end_s)
+                .filter(|(_, _, end)| *end > start_s)
+                .map(|(state, start, end)| SignalBand {
+                    start_s: start.max(start_s),
+                    end_s: end.min(end_s),
+                    state,
+                })
+                .collect(),
+        })
+        .collect()
 }
 
 /// Dense lines' colour: one per policy, apart from the signal's red, green, yellow.
