@@ -194,7 +194,8 @@ def main():
                     print(line + "  (no totals of ours)")
                     continue
                 parts = []
-                for key in ("fuel_g", "co2_g"):
+                # Fuel and CO2 always; CO, HC, NOx and PM where our totals have them.
+                for key in [k for k in POLLUTANTS if k in ("fuel_g", "co2_g") or k in ours[car]]:
                     o, t = float(ours[car][key]), s[key]
                     signed = (o - t) / abs(t) if t != 0 else (0.0 if o == 0 else math.inf)
                     rel = abs(signed)

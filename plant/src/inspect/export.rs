@@ -96,8 +96,8 @@ fn format_row(sample: &Sample, lane_name: &str, stop_line_m: f64, mode: Option<u
 /// samples `metrics` integrates.
 ///
 /// Plus [`EMISSIONS_FILE`]: `{"class": .., "step_s": .., "cars": {"<id>": {"fuel_g": ..,
-/// "co2_g": .., "class": ..}}}`, with fuel and CO2 exactly as `plant inspect metrics`
-/// reports them. `class` is the canonical HBEFA4 class name (no `HBEFA4/` prefix); the
+/// "co2_g": .., "co_g": .., "hc_g": .., "nox_g": .., "pm_g": .., "class": ..}}}`, each
+/// exactly as `plant inspect metrics` reports it. `class` is the canonical HBEFA4 class name (no `HBEFA4/` prefix); the
 /// top-level one is null when the cars do not all share one class.
 ///
 /// Existing files of those names are overwritten; nothing else in `dir` is touched.
@@ -285,7 +285,15 @@ fn write_emissions(fleet: &Fleet, m: &metrics::Metrics, dir: &Path) -> Result<Pa
             .ok_or_else(|| anyhow!("the metrics have no car {}", c.id))?;
         totals.insert(
             c.id.to_string(),
-            json!({"fuel_g": v.fuel_g, "co2_g": v.co2_g, "class": class}),
+            json!({
+                "fuel_g": v.fuel_g,
+                "co2_g": v.co2_g,
+                "co_g": v.co_g,
+                "hc_g": v.hc_g,
+                "nox_g": v.nox_g,
+                "pm_g": v.pm_g,
+                "class": class
+            }),
         );
         classes.push(class);
     }
@@ -407,6 +415,10 @@ mod tests {
             let c = &doc["cars"][v.id.to_string()];
             assert_eq!(c["fuel_g"].as_f64(), Some(v.fuel_g));
             assert_eq!(c["co2_g"].as_f64(), Some(v.co2_g));
+            assert_eq!(c["co_g"].as_f64(), Some(v.co_g));
+            assert_eq!(c["hc_g"].as_f64(), Some(v.hc_g));
+            assert_eq!(c["nox_g"].as_f64(), Some(v.nox_g));
+            assert_eq!(c["pm_g"].as_f64(), Some(v.pm_g));
             assert_eq!(c["class"], "PC_petrol_Euro-4");
             assert!(v.fuel_g > 0.0);
         }
