@@ -413,12 +413,21 @@ mod tests {
         assert_eq!(doc["step_s"], 0.01);
         for v in &m.vehicles {
             let c = &doc["cars"][v.id.to_string()];
-            assert_eq!(c["fuel_g"].as_f64(), Some(v.fuel_g));
-            assert_eq!(c["co2_g"].as_f64(), Some(v.co2_g));
-            assert_eq!(c["co_g"].as_f64(), Some(v.co_g));
-            assert_eq!(c["hc_g"].as_f64(), Some(v.hc_g));
-            assert_eq!(c["nox_g"].as_f64(), Some(v.nox_g));
-            assert_eq!(c["pm_g"].as_f64(), Some(v.pm_g));
+            // serde_json reads back within an ulp or so (no float_roundtrip feature).
+            for (key, want) in [
+                ("fuel_g", v.fuel_g),
+                ("co2_g", v.co2_g),
+                ("co_g", v.co_g),
+                ("hc_g", v.hc_g),
+                ("nox_g", v.nox_g),
+                ("pm_g", v.pm_g),
+            ] {
+                let got = c[key].as_f64().unwrap();
+                assert!(
+                    (got - want).abs() <= 1e-15 * want.abs(),
+                    "{key}: {got} vs {want}"
+                );
+            }
             assert_eq!(c["class"], "PC_petrol_Euro-4");
             assert!(v.fuel_g > 0.0);
         }
