@@ -37,10 +37,9 @@ PLANT=${PLANT:-$ROOT/target/release/plant}
 VENV=${INTEROP_VENV:-/tmp/interop-venv}
 START=$SECONDS
 
-[[ -x $PLANT ]] || die "$PLANT is missing or not executable: build it first with 'cargo build --release'"
-for sibling in rsu vehicle; do
-    [[ -x $(dirname "$PLANT")/$sibling ]] || die "$(dirname "$PLANT")/$sibling is missing: 'cargo build --release' builds it"
-done
+# shellcheck source=../common.sh
+source "$ROOT/tests/common.sh"
+require_binaries "$PLANT"
 command -v node >/dev/null || die "node not found (needed for the TypeScript reader)"
 command -v npm >/dev/null || die "npm not found (needed for the TypeScript reader)"
 

@@ -21,8 +21,6 @@
 # `--models idm --human decel_mps2=1.5` (Treiber's city driver as it is).
 set -euo pipefail
 
-SUMO_VERSION=1.28.0
-
 die() {
     echo "check_corridor: $*" >&2
     exit 2
@@ -33,34 +31,13 @@ PLANT=${PLANT:-$ROOT/target/release/plant}
 VENV=${SUMO_VENV:-/tmp/sumo-venv}
 CHECK=$ROOT/tests/sumo/corridor_check.py
 
-[[ -x $PLANT ]] || die "$PLANT is missing or not executable: build it first with 'cargo build --release'"
-for sibling in rsu vehicle; do
-    [[ -x $(dirname "$PLANT")/$sibling ]] || die "$(dirname "$PLANT")/$sibling is missing: 'cargo build --release' builds it"
-done
-"$PLANT" inspect metrics --help >/dev/null 2>&1 ||
-    die "$PLANT has no 'inspect metrics' subcommand: rebuild it from a tree that has one"
+# shellcheck source=../common.sh
+source "$ROOT/tests/common.sh"
+require_binaries "$PLANT" metrics
 
 # 1. SUMO's tools.
 PY=$VENV/bin/python
-have_sumo() {
-    [[ -x $PY ]] && "$PY" - "$SUMO_VERSION" <<'EOF' >/dev/null 2>&1
-import sys
-from importlib.metadata import version
-import sumo  # noqa: F401  (the eclipse-sumo package)
-sys.exit(0 if version("eclipse-sumo") == sys.argv[1] else 1)
-EOF
-}
-if ! have_sumo; then
-    command -v python3 >/dev/null || die "python3 not found (needed for the SUMO virtualenv)"
-    if [[ ! -x $PY ]]; then
-        echo "check_corridor: creating the virtualenv $VENV"
-        python3 -m venv "$VENV" || die "could not create the virtualenv $VENV"
-    fi
-    echo "check_corridor: installing eclipse-sumo==$SUMO_VERSION into $VENV (about 530 MB)"
-    "$PY" -m pip install --quiet "eclipse-sumo==$SUMO_VERSION" ||
-        die "pip could not install eclipse-sumo==$SUMO_VERSION into $VENV"
-    have_sumo || die "$VENV has no working eclipse-sumo==$SUMO_VERSION after the install"
-fi
+ensure_sumo_venv "$VENV" check_corridor
 # The check reads TOML with the standard library's tomllib.
 "$PY" -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' ||
     die "$PY is older than Python 3.11 (no tomllib): make $VENV with a newer python3"

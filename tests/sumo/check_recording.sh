@@ -19,7 +19,6 @@
 # VERBOSE=1 (print cross_check's per-car lines even when all is well).
 set -euo pipefail
 
-SUMO_VERSION=1.28.0
 TOLERANCE=0.05 # the 5 % of the README
 TOLERANCE_PCT=5
 
@@ -34,34 +33,13 @@ VENV=${SUMO_VENV:-/tmp/sumo-venv}
 CROSS_CHECK=$ROOT/tests/sumo/cross_check.py
 FCD_CHECK=$ROOT/tests/sumo/fcd_check.py
 
-[[ -x $PLANT ]] || die "$PLANT is missing or not executable: build it first with 'cargo build --release'"
-for sibling in rsu vehicle; do
-    [[ -x $(dirname "$PLANT")/$sibling ]] || die "$(dirname "$PLANT")/$sibling is missing: 'cargo build --release' builds it"
-done
-"$PLANT" inspect export --help >/dev/null 2>&1 ||
-    die "$PLANT has no 'inspect export' subcommand: rebuild it from a tree that has one"
+# shellcheck source=../common.sh
+source "$ROOT/tests/common.sh"
+require_binaries "$PLANT" export
 
 # 1. SUMO's tools.
 PY=$VENV/bin/python
-have_sumo() {
-    [[ -x $PY ]] && "$PY" - "$SUMO_VERSION" <<'EOF' >/dev/null 2>&1
-import sys
-from importlib.metadata import version
-import sumo  # noqa: F401  (the eclipse-sumo package)
-sys.exit(0 if version("eclipse-sumo") == sys.argv[1] else 1)
-EOF
-}
-if ! have_sumo; then
-    command -v python3 >/dev/null || die "python3 not found (needed for the SUMO virtualenv)"
-    if [[ ! -x $PY ]]; then
-        echo "check_recording: creating the virtualenv $VENV"
-        python3 -m venv "$VENV" || die "could not create the virtualenv $VENV"
-    fi
-    echo "check_recording: installing eclipse-sumo==$SUMO_VERSION into $VENV (about 530 MB)"
-    "$PY" -m pip install --quiet "eclipse-sumo==$SUMO_VERSION" ||
-        die "pip could not install eclipse-sumo==$SUMO_VERSION into $VENV"
-    have_sumo || die "$VENV has no working eclipse-sumo==$SUMO_VERSION after the install"
-fi
+ensure_sumo_venv "$VENV" check_recording
 
 # Work directory: kept if the caller chose it, else removed on any exit.
 if [[ -n ${CHECK_RECORDING_DIR:-} ]]; then

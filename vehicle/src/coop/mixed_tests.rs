@@ -6,6 +6,35 @@ use super::*;
 
 const STEP: f64 = 0.01;
 
+/// Where the reference is: its rear 20 m ahead of our front.
+const X_REF: f64 = 300.0 - 100.0 + 20.0 + 3.0;
+
+/// A follower at tick `k` whose radar sees a car 8 m ahead, its reference's BSM and
+/// `others` in its inbox.
+fn follower_behind_a_car(k: u64, others: &[Bsm]) -> (CoopController, Sensed, Inbox) {
+    let (c, mut s, mut inbox) = scene(k, Role::Follower);
+    inbox.put_bsm(reference_bsm(k - 1, X_REF));
+    for b in others {
+        inbox.put_bsm(*b);
+    }
+    s.has_lead = 1;
+    s.gap_m = 8.0;
+    s.rel_speed_mps = 0.0;
+    s.lead_accel_mps2 = 0.0;
+    (c, s, inbox)
+}
+
+/// The string holds: consensus or the gap law, nominal.
+fn assert_nominal(cmd: &Command) {
+    assert!(
+        matches!(
+            mode_of(cmd),
+            (Mode::Consensus | Mode::GapControl, ModeReason::Nominal)
+        ),
+        "{cmd:?}"
+    );
+}
+
 /// A car the radar sees between a follower and its reference, that no BSM tells of
 /// (a legacy car), breaks the string: ACC behind it, reason `unplanned_car_ahead`.
 /// A car there that BSMs announce with a planned arrival is a planned car (one the
@@ -15,17 +44,7 @@ const STEP: f64 = 0.01;
 #[test]
 fn a_string_breaks_behind_a_car_nobody_planned_and_re_forms() {
     let k = 1000;
-    // The reference's rear 20 m ahead of our front; a car between, its rear 8 m ahead.
-    let x_ref = 300.0 - 100.0 + 20.0 + 3.0;
-    let between = |s: &mut Sensed| {
-        s.has_lead = 1;
-        s.gap_m = 8.0;
-        s.rel_speed_mps = 0.0;
-        s.lead_accel_mps2 = 0.0;
-    };
-    let (mut c, mut s, mut inbox) = scene(k, Role::Follower);
-    inbox.put_bsm(reference_bsm(k - 1, x_ref));
-    between(&mut s);
+    let (mut c, s, inbox) = follower_behind_a_car(k, &[]);
     let cmd = c.step(&s, &inbox);
     assert_eq!(mode_of(&cmd), (Mode::Acc, ModeReason::UnplannedCarAhead));
 
@@ -36,19 +55,9 @@ fn a_string_breaks_behind_a_car_nobody_planned_and_re_forms() {
         planned_arrival_s: k as f64 * STEP + 7.0,
         ..reference_bsm(k - 1, 0.0)
     };
-    let (mut c, mut s, mut inbox) = scene(k, Role::Follower);
-    inbox.put_bsm(reference_bsm(k - 1, x_ref));
-    inbox.put_bsm(planned);
-    between(&mut s);
+    let (mut c, s, inbox) = follower_behind_a_car(k, &[planned]);
     // (The radar layers may cap the law, still nominal.)
-    let cmd = c.step(&s, &inbox);
-    assert!(
-        matches!(
-            mode_of(&cmd),
-            (Mode::Consensus | Mode::GapControl, ModeReason::Nominal)
-        ),
-        "{cmd:?}"
-    );
+    assert_nominal(&c.step(&s, &inbox));
 
     // A connected car a human drives: heard, but with no planned arrival. Not a
     // break while the plan is new (a car's first BSMs after a plan may not carry
@@ -57,18 +66,8 @@ fn a_string_breaks_behind_a_car_nobody_planned_and_re_forms() {
         planned_arrival_s: f64::NAN,
         ..planned
     };
-    let (mut c, mut s, mut inbox) = scene(k, Role::Follower);
-    inbox.put_bsm(reference_bsm(k - 1, x_ref));
-    inbox.put_bsm(human);
-    between(&mut s);
-    let cmd = c.step(&s, &inbox);
-    assert!(
-        matches!(
-            mode_of(&cmd),
-            (Mode::Consensus | Mode::GapControl, ModeReason::Nominal)
-        ),
-        "{cmd:?}"
-    );
+    let (mut c, s, mut inbox) = follower_behind_a_car(k, &[human]);
+    assert_nominal(&c.step(&s, &inbox));
     let later = k + (PLAN_SETTLE_S / STEP) as u64 + 1;
     let mut s_later = Sensed {
         k: later,
@@ -79,19 +78,12 @@ fn a_string_breaks_behind_a_car_nobody_planned_and_re_forms() {
         k: later - 1,
         ..human
     });
-    inbox.put_bsm(reference_bsm(later - 1, x_ref));
+    inbox.put_bsm(reference_bsm(later - 1, X_REF));
     let cmd = c.step(&s_later, &inbox);
     assert_eq!(mode_of(&cmd), (Mode::Acc, ModeReason::UnplannedCarAhead));
 
     // The human car gone from between us: the radar sees the reference, and the
     // string re-forms.
     s_later.gap_m = 20.0;
-    let cmd = c.step(&s_later, &inbox);
-    assert!(
-        matches!(
-            mode_of(&cmd),
-            (Mode::Consensus | Mode::GapControl, ModeReason::Nominal)
-        ),
-        "{cmd:?}"
-    );
+    assert_nominal(&c.step(&s_later, &inbox));
 }
