@@ -222,3 +222,40 @@ fn sigint_stops_the_run_cleanly_with_a_valid_recording() {
 fn sigterm_stops_the_run_cleanly_with_a_valid_recording() {
     signal_stops_the_run_cleanly_with_a_valid_recording(libc::SIGTERM);
 }
+
+/// A car that starts standing, 200 m before the line (issue 21): under both policies
+/// it drives off, crosses in the first green without stopping, and ends its trip.
+/// (Before, it planned to depart at its entry speed of 0 m/s, which no profile can,
+/// and stood still until the sim-time limit.)
+#[test]
+fn a_car_that_starts_standing_drives_off_and_crosses_in_the_first_green() {
+    let dir = tempfile::tempdir().unwrap();
+    let paper = std::fs::read_to_string(repo_root().join("fleets/paper.toml")).unwrap();
+    let head = &paper[..paper.find("[[car]]").unwrap()];
+    let fleet = dir.path().join("standing.toml");
+    std::fs::write(
+        &fleet,
+        format!("{head}[[car]]\nid = 1\nlane = \"a\"\nspeed_mps = 0.0\ndistance_m = 200.0\n"),
+    )
+    .unwrap();
+    for policy in ["ego", "coop"] {
+        let out = dir.path().join(format!("{policy}.mcap"));
+        let mut c = plant();
+        c.arg("run")
+            .arg(&fleet)
+            .args(["--quiet", "--policy", policy, "--max-sim-s", "120", "--out"])
+            .arg(&out);
+        let o = run_with_timeout(c, std::time::Duration::from_secs(300));
+        assert!(
+            o.status.success(),
+            "{policy}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let m = metrics_json(&out);
+        let car = &m["vehicles"][0];
+        assert_eq!(car["green_index"], 0, "{policy}: {car}");
+        assert_eq!(car["stops"], 0, "{policy}: {car}");
+        assert_eq!(m["totals"]["unfinished"], 0, "{policy}");
+        assert_eq!(m["totals"]["red_light_violations"], 0, "{policy}");
+    }
+}

@@ -124,7 +124,7 @@ pub struct CoopController {
     lane_change_s: f64,
     ego: EgoController,
     leader: Option<LeaderPlan>,
-    v_cruise_mps: Option<f64>,
+    cruise: crate::CruiseSpeed,
     /// (plan id, tick sent) of a plan entry that expired.
     expired_plan: Option<(u32, u64)>,
     /// (plan id, tick) of the plan this car heard first at that tick.
@@ -139,7 +139,7 @@ impl CoopController {
             step_s,
             lane_change_s,
             leader: None,
-            v_cruise_mps: None,
+            cruise: crate::CruiseSpeed::default(),
             expired_plan: None,
             plan_heard: None,
         }
@@ -215,7 +215,8 @@ impl CoopController {
     }
 
     pub fn step(&mut self, s: &Sensed, inbox: &Inbox) -> Command {
-        let v_cruise = *self.v_cruise_mps.get_or_insert(s.speed_mps);
+        self.cruise.note_entry(s.speed_mps);
+        let v_cruise = self.cruise.mps(inbox.map.map(|m| m.speed_limit_mps));
         let (Some(plan), Some(map), Some(spat)) = (inbox.plan, inbox.map, inbox.spat) else {
             return self.fallback(s, inbox, None, ModeReason::NoPlan);
         };

@@ -60,8 +60,8 @@ pub struct EgoController {
     headway_s: f64,
     plan: Option<Plan>,
     leg: Leg,
-    /// Speed the car departs back to after the line: its speed at the first plan.
-    v_depart_mps: Option<f64>,
+    /// Speed the car departs back to after the line.
+    cruise: crate::CruiseSpeed,
     windows: Vec<GreenWindow>,
 }
 
@@ -74,7 +74,7 @@ impl EgoController {
             headway_s,
             plan: None,
             leg: Leg::Approach,
-            v_depart_mps: None,
+            cruise: crate::CruiseSpeed::default(),
             windows: Vec::with_capacity(8),
         }
     }
@@ -116,12 +116,13 @@ impl EgoController {
             cmd.mode = Mode::Finished as u8;
             return cmd;
         }
+        self.cruise.note_entry(s.speed_mps);
         let (Some(map), Some(_)) = (inbox.map, inbox.spat) else {
             // Nothing heard yet: hold the speed the car came with (back to it after
             // a stop), mind the gap; the safety envelope stops it at the line unless
             // its camera proves a green.
             let p = &self.params;
-            let v_cruise = *self.v_depart_mps.get_or_insert(s.speed_mps);
+            let v_cruise = self.cruise.mps(inbox.map.map(|m| m.speed_limit_mps));
             let mut cap = gap_cap(s, p, GapPolicy::ego(self.headway_s)).unwrap_or(f64::INFINITY);
             if emergency_brake_needed(s, p, self.step_s) {
                 cap = -p.d_max_mps2;
@@ -135,7 +136,7 @@ impl EgoController {
         let d_m = map.stop_line_m - s.x_front_m;
         let now = s.t_s;
 
-        let v_cruise = self.v_depart_mps.unwrap_or(v_lim);
+        let v_cruise = self.cruise.mps(Some(v_lim));
         if self.leg == Leg::Departure
             && (s.speed_mps >= v_cruise - DEPARTED_MPS || d_m < APPROACH_FROM_M)
         {
@@ -209,7 +210,7 @@ impl EgoController {
         {
             return;
         }
-        let v_depart = *self.v_depart_mps.get_or_insert(s.speed_mps);
+        let v_depart = self.cruise.mps(inbox.map.map(|m| m.speed_limit_mps));
         let mut try_target = target;
         for _ in 0..4 {
             match ApproachProfile::plan(now, d_m, s.speed_mps, try_target, v_depart, limits) {

@@ -18,6 +18,35 @@ pub use inbox::Inbox;
 use shared::fleet::VehicleParams;
 use shared::msg::{Bsm, Sensed};
 
+/// The speed a car drives back up to after a stop or a stop line, and departs at: the
+/// speed it entered the road with, or, for a car that entered standing (a queue at
+/// t = 0, a parked start), the speed limit once its MAP says one. (Kept as the entry
+/// speed alone, a car that started at rest planned to depart at 0 m/s, a profile no
+/// planner accepts, and never moved: issue 21.)
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CruiseSpeed {
+    entered_mps: Option<f64>,
+}
+
+impl CruiseSpeed {
+    /// Below this entry speed (m/s) a car counts as having started standing.
+    pub const STANDING_START_MPS: f64 = 1.0;
+
+    /// The car's speed at its first step (later calls change nothing).
+    pub fn note_entry(&mut self, v_mps: f64) {
+        self.entered_mps.get_or_insert(v_mps);
+    }
+
+    /// The cruise speed, given the speed limit if the car knows it yet.
+    pub fn mps(&self, v_lim_mps: Option<f64>) -> f64 {
+        let entered = self.entered_mps.unwrap_or(0.0);
+        match v_lim_mps {
+            Some(v_lim) if entered < Self::STANDING_START_MPS => v_lim,
+            _ => entered,
+        }
+    }
+}
+
 /// Upper bound on the commanded acceleration that keeps the car at or below `v_lim`
 /// although the actuator only follows with a delay and at bounded jerk: the
 /// acceleration must be able to fall to zero (at `jerk` m/s^3, after `delay_s`)
@@ -294,5 +323,28 @@ mod tests {
             stop_line_cap(30.0, 10.0, 0.0, 0.05, Reaction::INSTANT),
             None
         );
+    }
+}
+
+#[cfg(test)]
+mod cruise_tests {
+    use super::CruiseSpeed;
+
+    #[test]
+    fn a_car_cruises_at_its_entry_speed_or_at_the_limit_if_it_started_standing() {
+        let mut moving = CruiseSpeed::default();
+        moving.note_entry(13.4);
+        moving.note_entry(5.0); // later speeds change nothing
+        assert_eq!(moving.mps(None), 13.4);
+        assert_eq!(moving.mps(Some(17.88)), 13.4);
+
+        let mut standing = CruiseSpeed::default();
+        standing.note_entry(0.0);
+        assert_eq!(standing.mps(Some(17.88)), 17.88);
+        // Before it has heard a MAP it knows no limit: it holds (still standing).
+        assert_eq!(standing.mps(None), 0.0);
+        let mut crawling = CruiseSpeed::default();
+        crawling.note_entry(CruiseSpeed::STANDING_START_MPS);
+        assert_eq!(crawling.mps(Some(17.88)), CruiseSpeed::STANDING_START_MPS);
     }
 }
