@@ -259,3 +259,43 @@ fn a_car_that_starts_standing_drives_off_and_crosses_in_the_first_green() {
         assert_eq!(m["totals"]["red_light_violations"], 0, "{policy}");
     }
 }
+
+/// A rebuild while a run goes on (its binaries replaced by new files under it) does
+/// not fail the run: the manifest's build id is taken when the run starts, the
+/// plant's own from its running image. (Before, the corridor cross-check failed at its
+/// end with "reading .../plant (deleted) for the build id" after a `cargo build`.)
+#[test]
+fn replacing_the_binaries_during_a_run_does_not_fail_it() {
+    let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
+    let bin = dir.path().join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    for b in ["plant", "rsu", "vehicle"] {
+        std::fs::copy(bin_dir().join(b), bin.join(b)).unwrap();
+    }
+    let run = |out: &std::path::Path| {
+        let mut c = std::process::Command::new(bin.join("plant"));
+        c.current_dir(repo_root())
+            .args(["run", "--quiet", "--policy", "ego", "--out"])
+            .arg(out)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped());
+        c
+    };
+    let first = dir.path().join("first.mcap");
+    let child = run(&first).spawn().unwrap();
+    wait_for_recording(&first, 200_000);
+    // What a rebuild does: a new file of the same name (here the same bytes).
+    for b in ["plant", "rsu", "vehicle"] {
+        let fresh = bin.join(format!("{b}.new"));
+        std::fs::copy(bin.join(b), &fresh).unwrap();
+        std::fs::rename(&fresh, bin.join(b)).unwrap();
+    }
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let second = dir.path().join("second.mcap");
+    let o = run_with_timeout(run(&second), LIMIT);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let id = |m: &std::path::Path| manifest(m)["build"].as_str().unwrap().to_string();
+    assert_eq!(id(&first).len(), 16);
+    assert_eq!(id(&first), id(&second), "the same bytes, the same build");
+}

@@ -12,13 +12,23 @@ use anyhow::{Context, Result};
 /// The fingerprint of this build: FNV-1a (64 bit) over the three executables' bytes,
 /// in hex. Written by hand: a fingerprint, not a security hash, and no crate of ours
 /// has one (about 0.1 s for 120 MB, once per process).
+///
+/// Taken once, when a run starts (`children::check_binaries`), so that a rebuild
+/// during a long run does not fail its manifest at the end; the plant's own bytes are
+/// read through `/proc/self/exe`, which is this process's image even when the file
+/// has been replaced since.
 pub fn build_id() -> Result<String> {
     static ID: OnceLock<String> = OnceLock::new();
     if let Some(id) = ID.get() {
         return Ok(id.clone());
     }
     let mut hash = Fnv1a::new();
-    let plant = std::env::current_exe().context("locating the plant executable")?;
+    let own_image = Path::new("/proc/self/exe");
+    let plant = if own_image.exists() {
+        own_image.to_path_buf()
+    } else {
+        std::env::current_exe().context("locating the plant executable")?
+    };
     let binaries = [
         plant,
         super::children::sibling_binary("rsu")?,

@@ -304,11 +304,13 @@ fn die_with_the_plant(p: &mut Proc) {
 }
 
 /// Both child binaries are where the plant finds them, and of its own version
-/// (before anything is started).
+/// (before anything is started); the build's fingerprint is taken now, for the
+/// manifest at the end.
 pub fn check_binaries() -> Result<()> {
     for name in ["rsu", "vehicle"] {
         check_version(&sibling_binary(name)?, name)?;
     }
+    super::build::build_id()?;
     Ok(())
 }
 
