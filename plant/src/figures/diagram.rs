@@ -161,6 +161,9 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(0, 0, 140),
 ];
 
+/// Half a signal strip's height, as a share of the y axis.
+const STRIP_HALF: f64 = 0.012;
+
 /// Dash patterns (dash, gap in px; None: solid), taken in turn after each round of
 /// the palette.
 const DASHES: [Option<(u32, u32)>; 3] = [None, Some((9, 5)), Some((2, 4))];
@@ -381,7 +384,7 @@ where
     DB::ErrorType: 'static,
 {
     let ((x0, x1), (y0, y1)) = (frame.x, frame.y);
-    let strip_half = 0.012 * (y1 - y0);
+    let strip_half = STRIP_HALF * (y1 - y0);
     for strip in signals {
         let at = strip.at_m;
         chart.draw_series(LineSeries::new(
@@ -572,9 +575,17 @@ where
         f64::from(px.area.3),
     );
     let obstacles: Vec<Vec<(f64, f64)>> = lines.iter().map(|l| l.px.clone()).collect();
+    // Every signal's strip, across the plot.
+    let half = STRIP_HALF * f64::from(px.area.3 - px.area.1);
+    let strips: Vec<labels::PxBox> = diagram
+        .signals
+        .iter()
+        .map(|s| px.px((px.x.0, s.at_m)).1)
+        .map(|y| (area.0, y - half, area.2, y + half))
+        .collect();
     let shift = if raster { raster_shift(font_px) } else { 0 };
     let mut out = Vec::new();
-    for p in labels::place(&requests, &obstacles, area, crowding) {
+    for p in labels::place(&requests, &obstacles, &strips, area, crowding) {
         let line = &lines[p.request];
         let round = |q: (f64, f64)| (q.0.round() as i32, q.1.round() as i32);
         if let Some((from, to)) = p.leader {

@@ -69,10 +69,12 @@ const TURNS_DEG: [f64; 12] = [
 /// Cell size of the grid that finds the line segments near a box, px.
 const CELL_PX: f64 = 32.0;
 
-/// Place `requests` inside `area`, clear of `lines` (each a polyline in pixels).
+/// Place `requests` inside `area`, clear of `lines` (each a polyline in pixels) and
+/// of the `blocked` boxes (the signal strips).
 pub fn place(
     requests: &[Request],
     lines: &[Vec<Px>],
+    blocked: &[PxBox],
     area: PxBox,
     crowding: Crowding,
 ) -> Vec<Placement> {
@@ -93,7 +95,8 @@ pub fn place(
                 }
                 let cost = Cost {
                     overlaps: placed.iter().filter(|p| overlaps(p.bounds, b)).count(),
-                    crossings: grid.crossings(b, r.line, r.anchor),
+                    crossings: grid.crossings(b, r.line, r.anchor)
+                        + blocked.iter().filter(|&&x| overlaps(x, b)).count(),
                     ring,
                 };
                 let free = cost.overlaps == 0 && cost.crossings == 0;
@@ -320,6 +323,7 @@ mod tests {
         let p = place(
             &[req((100.0, 100.0), (1.0, 1.0), 0)],
             &lines,
+            &[],
             AREA,
             Crowding::PlaceAll,
         );
@@ -345,7 +349,7 @@ mod tests {
         let reqs: Vec<Request> = (0..20)
             .map(|i| req((100.0 + 3.0 * i as f64, 200.0), (0.0, 1.0), i))
             .collect();
-        let p = place(&reqs, &lines, AREA, Crowding::PlaceAll);
+        let p = place(&reqs, &lines, &[], AREA, Crowding::PlaceAll);
         assert_eq!(p.len(), 20);
         for (i, a) in p.iter().enumerate() {
             assert!(inside(a.bounds, AREA));
@@ -383,8 +387,8 @@ mod tests {
         let reqs: Vec<Request> = (0..60)
             .map(|i| req((100.0 + i as f64, 200.0), (0.0, 1.0), i))
             .collect();
-        let all = place(&reqs, &lines, AREA, Crowding::PlaceAll);
-        let thin = place(&reqs, &lines, AREA, Crowding::Thin);
+        let all = place(&reqs, &lines, &[], AREA, Crowding::PlaceAll);
+        let thin = place(&reqs, &lines, &[], AREA, Crowding::Thin);
         assert_eq!(all.len(), 60);
         assert!(!thin.is_empty() && thin.len() < 60, "{}", thin.len());
         for (i, a) in thin.iter().enumerate() {
@@ -395,12 +399,39 @@ mod tests {
     }
 
     #[test]
+    fn labels_keep_off_blocked_boxes() {
+        // A line ending just above a strip across the plot: the label goes above it.
+        let lines = vec![vec![(100.0, 50.0), (100.0, 190.0)]];
+        let strip = (0.0, 192.0, 400.0, 208.0);
+        let p = place(
+            &[req((100.0, 190.0), (0.0, 1.0), 0)],
+            &lines,
+            &[strip],
+            AREA,
+            Crowding::PlaceAll,
+        );
+        assert!(!overlaps(p[0].bounds, strip), "{p:?}");
+        let free = place(
+            &[req((100.0, 190.0), (0.0, 1.0), 0)],
+            &lines,
+            &[],
+            AREA,
+            Crowding::PlaceAll,
+        );
+        assert!(
+            overlaps(free[0].bounds, strip),
+            "the strip is what moved it: {free:?}"
+        );
+    }
+
+    #[test]
     fn labels_stay_inside_the_plot() {
         // An end in the bottom-right corner, heading out of the plot.
         let lines = vec![vec![(300.0, 200.0), (399.0, 299.0)]];
         let p = place(
             &[req((399.0, 299.0), (1.0, 1.0), 0)],
             &lines,
+            &[],
             AREA,
             Crowding::PlaceAll,
         );
