@@ -725,10 +725,49 @@ impl Checker<'_> {
                     );
                     let span = raw_cars[later].get_ref().distance_m.span();
                     self.fail(Some(span), &format!("car[{later}].distance_m"), message);
+                } else if let Some(message) = unsafe_start(front, rear, gap_m - length_m) {
+                    let span = raw_cars[pair[1]].get_ref().speed_mps.span();
+                    let key = format!("car[{}].speed_mps", pair[1]);
+                    self.fail(Some(span), &key, format!("in lane {lane_name}, {message}"));
                 }
             }
         }
     }
+}
+
+/// Why `rear`, starting `gap_m` bumper to bumper behind `front`, could not keep
+/// d_safe however it braked (`crate::braking`, both cruising at the start, the
+/// reaction time its actuator delay and the longest plant step, 0.1 s), if so.
+pub fn unsafe_start(front: &Car, rear: &Car, gap_m: f64) -> Option<String> {
+    let p = &rear.params;
+    let now = crate::braking::Following {
+        gap_m,
+        v_mps: rear.speed_mps,
+        v_lead_mps: front.speed_mps,
+        a_mps2: 0.0,
+        a_lead_mps2: 0.0,
+    };
+    let bounds = crate::braking::BrakingBounds {
+        d_max_mps2: p.d_max_mps2,
+        jerk_mps3: p.jerk_max_mps3,
+        react_s: p.actuator_delay_s + 0.1,
+    };
+    let closest = crate::braking::closest_gap_m(&now, &bounds, f64::NEG_INFINITY);
+    (closest < p.d_safe_m).then(|| {
+        format!(
+            "car {} starts {gap_m:.1} m behind car {} at {} m/s to its {} m/s: braking at \
+             once (d_max {} m/s^2, jerk {} m/s^3) it would still close to {closest:.2} m, \
+             below d_safe {} m if car {} brakes; start it farther back or slower",
+            rear.id,
+            front.id,
+            rear.speed_mps,
+            front.speed_mps,
+            p.d_max_mps2,
+            p.jerk_max_mps3,
+            p.d_safe_m,
+            front.id
+        )
+    })
 }
 
 #[cfg(test)]

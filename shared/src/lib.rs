@@ -10,6 +10,7 @@
 //! are thin shells around both.
 
 pub mod arrival;
+pub mod braking;
 pub mod channel;
 pub mod driver;
 pub mod dynamics;

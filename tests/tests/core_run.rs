@@ -299,3 +299,38 @@ fn replacing_the_binaries_during_a_run_does_not_fail_it() {
     assert_eq!(id(&first).len(), 16);
     assert_eq!(id(&first), id(&second), "the same bytes, the same build");
 }
+
+/// A bunched generated fleet (fronts 10-12 m apart, the tightest `fleet gen` takes):
+/// under both policies no collision and no gap below d_safe. (A generated pair 5.3 m
+/// apart closing at 2.7 m/s collided at 2.2 s under Ego-EAD, braking at its jerk bound
+/// from the first tick: a start no brake could save, now slowed by the generator and
+/// refused in a fleet file.)
+#[test]
+fn a_bunched_fleet_runs_without_a_collision_under_both_policies() {
+    let dir = tempfile::tempdir().unwrap();
+    let fleet = generated_fleet(
+        dir.path(),
+        "bunched.toml",
+        &[
+            "--cars", "16", "--lanes", "2", "--gap-m", "10,14", "--seed", "3",
+        ],
+    );
+    for policy in ["ego", "coop"] {
+        let out = dir.path().join(format!("{policy}.mcap"));
+        let mut c = plant();
+        c.arg("run")
+            .arg(&fleet)
+            .args(["--quiet", "--policy", policy, "--out"])
+            .arg(&out);
+        let o = run_with_timeout(c, LIMIT);
+        assert!(
+            o.status.success(),
+            "{policy}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let totals = &metrics_json(&out)["totals"];
+        assert_eq!(totals["collisions"], 0, "{policy}: {totals}");
+        let min_gap = totals["min_gap_m"].as_f64().unwrap();
+        assert!(min_gap >= 2.0, "{policy}: min gap {min_gap} m");
+    }
+}

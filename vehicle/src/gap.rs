@@ -58,51 +58,35 @@ pub fn gap_cap(s: &Sensed, p: &VehicleParams, policy: GapPolicy) -> Option<f64> 
 
 /// Margin over d_safe the emergency check keeps (m).
 const EMERGENCY_MARGIN_M: f64 = 0.5;
-/// Step of the emergency check's look-ahead (s).
-const LOOKAHEAD_STEP_S: f64 = 0.05;
 
 /// Whether the car must brake with everything now to keep d_safe if the car ahead
-/// starts an emergency stop at this instant. Worst case assumed: the car ahead ramps
-/// from its current acceleration (radar) to its full deceleration `d_max` at the jerk
-/// bound right now; we keep our current acceleration through the actuator delay and
-/// one plant step, then do the same. Both obey the bounds the plant enforces, so a
-/// car that brakes whenever this check fires cannot run into the car ahead.
+/// starts an emergency stop at this instant (`shared::braking`: the car ahead ramps
+/// from its current acceleration, its radar's, to full deceleration at the jerk
+/// bound; we keep ours through the actuator delay and one plant step, then do the
+/// same). Both obey the bounds the plant enforces, so a car that brakes whenever this
+/// check fires cannot run into the car ahead.
 pub fn emergency_brake_needed(s: &Sensed, p: &VehicleParams, step_s: f64) -> bool {
     if s.has_lead != 1 || !s.gap_m.is_finite() {
         return false;
     }
-    let d_max = p.d_max_mps2;
-    let mut gap = s.gap_m;
-    let mut v = s.speed_mps;
-    let mut v_lead = (s.speed_mps + s.rel_speed_mps).max(0.0);
-    let mut a = s.accel_mps2;
-    let mut a_lead = if s.lead_accel_mps2.is_finite() {
-        s.lead_accel_mps2
-    } else {
-        -d_max
+    let now = shared::braking::Following {
+        gap_m: s.gap_m,
+        v_mps: s.speed_mps,
+        v_lead_mps: s.speed_mps + s.rel_speed_mps,
+        a_mps2: s.accel_mps2,
+        a_lead_mps2: if s.lead_accel_mps2.is_finite() {
+            s.lead_accel_mps2
+        } else {
+            -p.d_max_mps2
+        },
     };
-    let react_s = p.actuator_delay_s + step_s;
-    let dt = LOOKAHEAD_STEP_S;
-    let mut t = 0.0;
-    while v > 0.0 {
-        if gap < p.d_safe_m + EMERGENCY_MARGIN_M {
-            return true;
-        }
-        if t >= react_s {
-            a = (a - p.jerk_max_mps3 * dt).max(-d_max);
-        }
-        a_lead = (a_lead - p.jerk_max_mps3 * dt).max(-d_max);
-        let v_next = (v + a * dt).max(0.0);
-        let vl_next = (v_lead + a_lead * dt).max(0.0);
-        gap -= 0.5 * (v + v_next) * dt - 0.5 * (v_lead + vl_next) * dt;
-        v = v_next;
-        v_lead = vl_next;
-        t += dt;
-        if t > 60.0 {
-            break;
-        }
-    }
-    gap < p.d_safe_m + EMERGENCY_MARGIN_M
+    let bounds = shared::braking::BrakingBounds {
+        d_max_mps2: p.d_max_mps2,
+        jerk_mps3: p.jerk_max_mps3,
+        react_s: p.actuator_delay_s + step_s,
+    };
+    let keep = p.d_safe_m + EMERGENCY_MARGIN_M;
+    shared::braking::closest_gap_m(&now, &bounds, keep) < keep
 }
 
 #[cfg(test)]

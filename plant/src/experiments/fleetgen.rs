@@ -58,7 +58,7 @@ pub fn generate(opts: &GenOptions) -> Result<Fleet, String> {
         let lane = (rng.next_f64() * opts.lanes as f64) as usize % opts.lanes;
         let d = (next_d[lane] * 10.0).round() / 10.0;
         next_d[lane] = d + rng.range(opts.gap_m.0, opts.gap_m.1);
-        cars.push(Car {
+        let mut car = Car {
             id: i as u32 + 1,
             lane,
             speed_mps: (rng.range(11.0, 15.0) * 100.0).round() / 100.0,
@@ -66,7 +66,11 @@ pub fn generate(opts: &GenOptions) -> Result<Fleet, String> {
             enter_s: 0.0,
             params: base.defaults.clone(),
             kind: VehicleKind::Cav,
-        });
+        };
+        if let Some(front) = cars.iter().rev().find(|c: &&Car| c.lane == lane) {
+            slow_to_a_safe_start(front, &mut car);
+        }
+        cars.push(car);
     }
     Ok(Fleet {
         road: Road {
@@ -82,6 +86,20 @@ pub fn generate(opts: &GenOptions) -> Result<Fleet, String> {
         flows: Vec::new(),
         human: base.human,
     })
+}
+
+/// A car drawn too fast for the room behind the car ahead of it (tight `--gap-m`) is
+/// slowed, 0.5 m/s at a time, until no brake would fail it (`unsafe_start`, the fleet
+/// file's own check): bunched fleets stay possible, and valid.
+fn slow_to_a_safe_start(front: &Car, car: &mut Car) {
+    let gap_m = car.distance_m - front.distance_m - front.params.length_m();
+    if shared::fleet::unsafe_start(front, car, gap_m).is_none() {
+        return;
+    }
+    car.speed_mps = car.speed_mps.min(front.speed_mps);
+    while car.speed_mps > 0.0 && shared::fleet::unsafe_start(front, car, gap_m).is_some() {
+        car.speed_mps = (car.speed_mps - 0.5).max(0.0);
+    }
 }
 
 /// The TOML of a generated fleet, checked by parsing it back.
@@ -241,6 +259,43 @@ pub fn corridor_toml(fleet: &Fleet, opts: &CorridorOptions) -> Result<String, St
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Bunched fleets (the tightest gaps the generator takes) come out valid: a car
+    /// drawn too fast for the room behind the car ahead is slowed until no brake would
+    /// fail it (the pair of a bunched fleet that collided: 5.3 m of room, 14.55 m/s
+    /// behind 11.87 m/s).
+    #[test]
+    fn bunched_fleets_start_safe() {
+        for seed in 0..20 {
+            let opts = GenOptions {
+                seed,
+                cars: 30,
+                lanes: 2,
+                gap_m: (10.0, 12.0),
+                ..GenOptions::default()
+            };
+            to_toml(&generate(&opts).unwrap(), &opts).unwrap();
+        }
+        let base = Fleet::paper();
+        let car = |distance_m: f64, speed_mps: f64| Car {
+            id: 1,
+            lane: 0,
+            speed_mps,
+            distance_m,
+            enter_s: 0.0,
+            params: base.defaults.clone(),
+            kind: VehicleKind::Cav,
+        };
+        let front = car(200.0, 11.87);
+        let mut rear = car(210.3, 14.55);
+        slow_to_a_safe_start(&front, &mut rear);
+        assert!(rear.speed_mps <= 11.87, "{}", rear.speed_mps);
+        assert!(shared::fleet::unsafe_start(&front, &rear, 5.3).is_none());
+        // With room to spare, nothing changes.
+        let mut far = car(260.0, 14.55);
+        slow_to_a_safe_start(&front, &mut far);
+        assert_eq!(far.speed_mps, 14.55);
+    }
 
     #[test]
     fn generated_fleets_are_valid_and_deterministic() {
