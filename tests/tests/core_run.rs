@@ -334,3 +334,51 @@ fn a_bunched_fleet_runs_without_a_collision_under_both_policies() {
         assert!(min_gap >= 2.0, "{policy}: min gap {min_gap} m");
     }
 }
+
+/// A lone slow car, green from t = 0 (issue 21): at 5 m/s, 200 m out, it can cross
+/// at about 13.3 s and under both policies does, within a second. (Before, Ego-EAD
+/// replanned on every 0.01 s slip of its earliest arrival, restarting its ramp each
+/// tick, and crossed at 30.1 s; Coop-EAD's leader found no profile for a slot before
+/// its own earliest arrival, held 5 m/s and crossed at 40 s.)
+#[test]
+fn a_slow_car_speeds_up_to_its_earliest_arrival_under_both_policies() {
+    let dir = tempfile::tempdir().unwrap();
+    let paper = std::fs::read_to_string(repo_root().join("fleets/paper.toml")).unwrap();
+    let head = &paper[..paper.find("[[car]]").unwrap()];
+    let head = head.replace(
+        "    { state = \"red\", duration_s = 27.0 },\n    { state = \"green\", duration_s = 8.0 },\n    { state = \"yellow\", duration_s = 2.0 },",
+        "    { state = \"green\", duration_s = 60.0 },\n    { state = \"yellow\", duration_s = 3.0 },\n    { state = \"red\", duration_s = 30.0 },",
+    );
+    assert!(
+        head.contains("duration_s = 60.0"),
+        "the paper's signal plan moved"
+    );
+    let fleet = dir.path().join("slow.toml");
+    std::fs::write(
+        &fleet,
+        format!("{head}[[car]]\nid = 1\nlane = \"a\"\nspeed_mps = 5.0\ndistance_m = 200.0\n"),
+    )
+    .unwrap();
+    for policy in ["ego", "coop"] {
+        let out = dir.path().join(format!("{policy}.mcap"));
+        let mut c = plant();
+        c.arg("run")
+            .arg(&fleet)
+            .args(["--quiet", "--policy", policy, "--out"])
+            .arg(&out);
+        let o = run_with_timeout(c, LIMIT);
+        assert!(
+            o.status.success(),
+            "{policy}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let m = metrics_json(&out);
+        let crossed = m["vehicles"][0]["trip"]["crossings"][0]["t_s"]
+            .as_f64()
+            .unwrap();
+        assert!(
+            (13.0..14.5).contains(&crossed),
+            "{policy}: crossed at {crossed} s"
+        );
+    }
+}

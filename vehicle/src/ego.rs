@@ -24,6 +24,12 @@ const K_POS: f64 = 0.25;
 
 /// A target that moved by less than this is not worth a new profile.
 const REPLAN_S: f64 = 0.01;
+/// A target that slipped later by less than this, in the same green, keeps the plan
+/// (s): the car tracks its profile a little late. A profile starts from zero
+/// acceleration, so replanning on every slip restarted the ramp each tick: a car at
+/// 5 m/s whose earliest arrival was 13.9 s never sped up and crossed at 30 s
+/// (issue 21).
+const KEEP_LATE_S: f64 = 0.5;
 /// Acceleration (m/s^2) a car that has heard nothing takes back to its speed after a
 /// stop.
 const RESUME_ACCEL_MPS2: f64 = 1.0;
@@ -204,10 +210,7 @@ impl EgoController {
         let Some(target) = first_green_time(&self.windows, candidate) else {
             return;
         };
-        if self
-            .plan
-            .is_some_and(|pl| (pl.target_s - target).abs() < REPLAN_S)
-        {
+        if self.plan.is_some_and(|pl| self.keeps(pl.target_s, target)) {
             return;
         }
         let v_depart = self.cruise.mps(inbox.map.map(|m| m.speed_limit_mps));
@@ -231,6 +234,24 @@ impl EgoController {
                 Err(_) => return,
             }
         }
+    }
+}
+
+impl EgoController {
+    /// Whether a plan for `planned_s` still stands when the target is `target_s`: it
+    /// moved by less than [`REPLAN_S`], or slipped later by less than [`KEEP_LATE_S`]
+    /// within the same green.
+    fn keeps(&self, planned_s: f64, target_s: f64) -> bool {
+        let moved = target_s - planned_s;
+        if moved.abs() < REPLAN_S {
+            return true;
+        }
+        let same_green = self
+            .windows
+            .iter()
+            .find(|w| w.contains(planned_s))
+            .is_some_and(|w| w.contains(target_s));
+        moved > 0.0 && moved < KEEP_LATE_S && same_green
     }
 }
 
