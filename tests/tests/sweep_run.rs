@@ -88,6 +88,15 @@ fn a_sweep_varies_a_fleet_setting_and_keeps_the_recordings_asked_for() {
         assert!(recording.starts_with(&cut) && recording.is_file(), "{r:?}");
     }
 
+    // `--no-record`: no recording kept, not even a failed run's; the results whole.
+    let o = sweep_in(dir.path(), "bare", &["--no-record", "--max-sim-s", "20"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bare = dir.path().join("bare");
+    assert_eq!(mcaps_in(&bare), Vec::<String>::new());
+    assert_eq!(read_csv(&bare.join("results.csv")).1.len(), 2);
+    let o = sweep_in(dir.path(), "both", &["--no-record", "--keep", "all"]);
+    assert_eq!(o.status.code(), Some(2));
+
     // A bad setting is exit 2 naming it, before anything runs.
     let o = sweep_in(dir.path(), "bad", &["--vary", "vehicle.colour=1"]);
     assert_eq!(o.status.code(), Some(2));

@@ -42,6 +42,9 @@ pub struct SweepArgs {
     /// (results.csv and the plots still hold every run's metrics).
     #[arg(long, value_enum, default_value_t = Keep::All)]
     pub keep: Keep,
+    /// Keep no recording, only the metrics (the same as `--keep none`).
+    #[arg(long, conflicts_with = "keep")]
+    pub no_record: bool,
     /// Keep the runs an earlier sweep into --out finished with the same inputs (fleet,
     /// fault plan, seed, policy, step, version) and run only the rest: a long sweep
     /// in parts, or again after it was stopped.
@@ -90,7 +93,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         workers,
         show_progress: !a.quiet,
         resume: a.resume,
-        keep: a.keep,
+        keep: if a.no_record { Keep::None } else { a.keep },
     })?;
     let count = |p: Provenance| report.outcomes.iter().filter(|o| o.provenance == p).count();
     let (kept, other) = (
