@@ -432,18 +432,14 @@ impl CoopController {
         {
             // Plan once to learn the approach speed, then again departing at that
             // speed: the leader holds it past the line until its cluster has passed.
-            // A slot earlier than the car can make (the RSU's earliest arrival is not
-            // the profile's) is driven as early as it can: before, the leader found no
-            // profile and held its speed, and a lone car at 5 m/s planned for 13.3 s
-            // crossed at 40 s (issue 21). It keeps the slot as its target, so it does
-            // not plan afresh every tick.
-            let mut arrival_s = plan.planned_arrival_s;
-            let mut first =
-                ApproachProfile::plan(now, d_m, s.speed_mps, arrival_s, v_cruise, &limits);
-            if let Err(shared::profile::ProfileError::TooEarly { earliest_s }) = first {
-                arrival_s = earliest_s;
-                first = ApproachProfile::plan(now, d_m, s.speed_mps, arrival_s, v_cruise, &limits);
-            }
+            let first = ApproachProfile::plan(
+                now,
+                d_m,
+                s.speed_mps,
+                plan.planned_arrival_s,
+                v_cruise,
+                &limits,
+            );
             // A cluster that leaves as a queue discharge departs towards cruise speed.
             let profile = first.and_then(|f| {
                 if plan.discharge == 1 {
@@ -452,7 +448,7 @@ impl CoopController {
                 let v_h = f
                     .approach_speed_mps()
                     .max(shared::profile::MIN_APPROACH_SPEED_MPS);
-                ApproachProfile::plan(now, d_m, s.speed_mps, arrival_s, v_h, &limits)
+                ApproachProfile::plan(now, d_m, s.speed_mps, plan.planned_arrival_s, v_h, &limits)
             });
             if let Ok(profile) = profile {
                 self.leader = Some(LeaderPlan {
