@@ -68,6 +68,10 @@ pub struct EgoController {
     leg: Leg,
     /// Speed the car departs back to after the line.
     cruise: crate::CruiseSpeed,
+    /// The tick of the last step: a plan is kept across a slip only if the car drove
+    /// it without a break (Coop-EAD steps this controller only while it falls back, so
+    /// a plan from an earlier episode is stale).
+    last_k: Option<u64>,
     windows: Vec<GreenWindow>,
 }
 
@@ -81,6 +85,7 @@ impl EgoController {
             plan: None,
             leg: Leg::Approach,
             cruise: crate::CruiseSpeed::default(),
+            last_k: None,
             windows: Vec::with_capacity(8),
         }
     }
@@ -137,6 +142,9 @@ impl EgoController {
             cmd.accel_mps2 = hold.min(cap).clamp(-p.d_max_mps2, p.a_max_mps2);
             return cmd;
         };
+        // Ticks without MAP and SPaT hold the speed, off the plan: a break.
+        let driven_on = self.last_k.is_some_and(|k| k + 1 == s.k);
+        self.last_k = Some(s.k);
         let v_lim = map.speed_limit_mps;
         let limits = self.limits(v_lim);
         let d_m = map.stop_line_m - s.x_front_m;
@@ -149,7 +157,7 @@ impl EgoController {
             self.leg = Leg::Approach;
         }
         if d_m > 0.0 && self.leg == Leg::Approach {
-            self.replan_if_needed(s, inbox, d_m, now, &limits);
+            self.replan_if_needed(s, inbox, (d_m, now, driven_on), &limits);
         }
 
         let p = &self.params;
@@ -192,7 +200,14 @@ impl EgoController {
         cmd
     }
 
-    fn replan_if_needed(&mut self, s: &Sensed, inbox: &Inbox, d_m: f64, now: f64, limits: &Limits) {
+    /// `driven_on`: the car drove its plan on the tick before (see [`Self::keeps`]).
+    fn replan_if_needed(
+        &mut self,
+        s: &Sensed,
+        inbox: &Inbox,
+        (d_m, now, driven_on): (f64, f64, bool),
+        limits: &Limits,
+    ) {
         let p = &self.params;
         let earliest = now + earliest_time_to_arrival_smooth(d_m, s.speed_mps, limits);
         let my_x = s.x_front_m - p.antenna_to_front_m;
@@ -210,7 +225,10 @@ impl EgoController {
         let Some(target) = first_green_time(&self.windows, candidate) else {
             return;
         };
-        if self.plan.is_some_and(|pl| self.keeps(pl.target_s, target)) {
+        if self
+            .plan
+            .is_some_and(|pl| self.keeps(pl.target_s, target, driven_on))
+        {
             return;
         }
         let v_depart = self.cruise.mps(inbox.map.map(|m| m.speed_limit_mps));
@@ -239,12 +257,15 @@ impl EgoController {
 
 impl EgoController {
     /// Whether a plan for `planned_s` still stands when the target is `target_s`: it
-    /// moved by less than [`REPLAN_S`], or slipped later by less than [`KEEP_LATE_S`]
-    /// within the same green.
-    fn keeps(&self, planned_s: f64, target_s: f64) -> bool {
+    /// moved by less than [`REPLAN_S`], or, for a plan the car drove without a break
+    /// (`driven_on`), slipped later by less than [`KEEP_LATE_S`] within the same green.
+    fn keeps(&self, planned_s: f64, target_s: f64, driven_on: bool) -> bool {
         let moved = target_s - planned_s;
         if moved.abs() < REPLAN_S {
             return true;
+        }
+        if !driven_on {
+            return false;
         }
         let same_green = self
             .windows
@@ -283,6 +304,25 @@ mod tests {
                 yellow_s: 2.0,
             },
         ]
+    }
+
+    /// A plan stands across a small later slip in its green if the car drove it
+    /// without a break; not across a big slip, a move to another green, or a break
+    /// (Coop-EAD's fallback picks this controller up after a while: its old plan is
+    /// stale).
+    #[test]
+    fn a_plan_is_kept_across_a_small_slip_only_if_driven_on() {
+        let mut c = EgoController::new(shared::fleet::Fleet::paper().defaults, 0.01);
+        c.windows = windows();
+        assert!(
+            c.keeps(30.0, 30.005, false),
+            "below REPLAN_S: nothing to do"
+        );
+        assert!(c.keeps(30.0, 30.3, true));
+        assert!(!c.keeps(30.0, 30.3, false), "a break: plan afresh");
+        assert!(!c.keeps(30.0, 30.6, true), "past KEEP_LATE_S");
+        assert!(!c.keeps(34.8, 35.2, true), "out of its green");
+        assert!(!c.keeps(30.0, 29.7, true), "earlier: worth a new profile");
     }
 
     #[test]
