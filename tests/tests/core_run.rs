@@ -362,26 +362,17 @@ fn a_slow_car_speeds_up_to_its_earliest_arrival_under_ego_ead() {
         format!("{head}[[car]]\nid = 1\nlane = \"a\"\nspeed_mps = 5.0\ndistance_m = 200.0\n"),
     )
     .unwrap();
-    for policy in ["ego"] {
-        let out = dir.path().join(format!("{policy}.mcap"));
-        let mut c = plant();
-        c.arg("run")
-            .arg(&fleet)
-            .args(["--quiet", "--policy", policy, "--out"])
-            .arg(&out);
-        let o = run_with_timeout(c, LIMIT);
-        assert!(
-            o.status.success(),
-            "{policy}: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-        let m = metrics_json(&out);
-        let crossed = m["vehicles"][0]["trip"]["crossings"][0]["t_s"]
-            .as_f64()
-            .unwrap();
-        assert!(
-            (13.0..14.5).contains(&crossed),
-            "{policy}: crossed at {crossed} s"
-        );
-    }
+    let out = dir.path().join("ego.mcap");
+    let mut c = plant();
+    c.arg("run")
+        .arg(&fleet)
+        .args(["--quiet", "--policy", "ego", "--out"])
+        .arg(&out);
+    let o = run_with_timeout(c, LIMIT);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m = metrics_json(&out);
+    let crossed = m["vehicles"][0]["trip"]["crossings"][0]["t_s"]
+        .as_f64()
+        .unwrap();
+    assert!((13.0..14.5).contains(&crossed), "crossed at {crossed} s");
 }

@@ -168,10 +168,6 @@ const CHURN: &str = "plan churn under heavy or bursty loss";
 /// A 50 m range gives a car its plan 3-4 s before the line, and every car entering
 /// range replans the whole approach: the strings never settle.
 const LATE_PLANS: &str = "plans heard only in the last 50 m";
-/// Every BSM a second old, past the consensus timeout: strings run on their Ego
-/// gaps. Since Ego-EAD stopped restarting its ramp on every slip of its target
-/// (792998a) it keeps its 10 cars, and Coop-EAD trails it by one (9).
-const STALE: &str = "every BSM older than the consensus timeout";
 
 /// Every plan of `plans` on `fleet` under `policies`, for every seed; panics naming
 /// every unsafe run, and, where both policies run, every plan under which Coop-EAD
@@ -250,7 +246,6 @@ fn the_paper_fleet_is_safe_under_every_fault_kind() {
             ("burst-0.5s", CHURN),
             ("burst-3s", CHURN),
             ("range-50m", LATE_PLANS),
-            ("latency-1s", STALE),
         ]),
     );
 }
@@ -260,7 +255,8 @@ fn a_generated_three_lane_fleet_is_safe_under_the_hard_faults() {
     let dir = tempfile::tempdir().unwrap();
     let args = ["--cars", "40", "--lanes", "3", "--seed", "1"];
     let fleet = generated_fleet(dir.path(), "gen40.toml", &args);
-    // range-50m: since 792998a Ego-EAD gets 21 cars through, Coop-EAD 18.
+    // range-50m: since Ego-EAD stopped restarting its ramp on every slip of its
+    // target (792998a) it gets 21 cars through here, Coop-EAD 18.
     let trail = MayTrail(&[
         ("iid-90", CHURN),
         ("burst-3s", CHURN),
