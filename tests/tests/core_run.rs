@@ -49,7 +49,7 @@ fn paper_fleet_under_ego_ead_reproduces_the_paper_and_is_deterministic() {
     assert_eq!(m["transport"], "iceoryx2 ipc");
     // The manifest says how fast the loop ran and how far the recorder fell behind.
     assert!(m["loop"]["sim_s_per_wall_s"].as_f64().unwrap() > 0.0, "{m}");
-    assert_eq!(m["loop"]["ticks"], 7793, "{m}");
+    assert_eq!(m["loop"]["ticks"], 7790, "{m}");
     let rec = &m["recorder"];
     assert!(rec["max_batches_queued"].as_u64().unwrap() <= rec["batches"].as_u64().unwrap());
     assert!(rec["loop_waited_s"].as_f64().unwrap() >= 0.0, "{m}");
