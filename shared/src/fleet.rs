@@ -771,4 +771,6 @@ pub fn unsafe_start(front: &Car, rear: &Car, gap_m: f64) -> Option<String> {
 }
 
 #[cfg(test)]
+mod start_tests;
+#[cfg(test)]
 mod tests;
