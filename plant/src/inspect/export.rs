@@ -152,7 +152,7 @@ impl CarOut {
 }
 
 /// A message decoded as the type that was recorded.
-fn decode<T: serde::de::DeserializeOwned>(data: &[u8], topic: &str) -> Result<T> {
+pub(crate) fn decode<T: serde::de::DeserializeOwned>(data: &[u8], topic: &str) -> Result<T> {
     serde_json::from_slice(data).with_context(|| format!("decoding a message on {topic}"))
 }
 

@@ -28,7 +28,7 @@ use shared::fleet::{Fleet, VehicleKind};
 use shared::msg::{Command, Sensed};
 
 use crate::BadArgument;
-use crate::inspect::export::{format_time, mode_name};
+use crate::inspect::export::{decode, format_time, mode_name};
 use crate::inspect::tripinfo::escaped;
 use crate::recording::reader::{self, Item};
 
@@ -454,10 +454,6 @@ pub fn export_trajectories(
     pass.close();
     pass.drain(&mut sinks, true)?;
     sinks.finish()
-}
-
-fn decode<T: serde::de::DeserializeOwned>(data: &[u8], topic: &str) -> Result<T> {
-    serde_json::from_slice(data).with_context(|| format!("decoding a message on {topic}"))
 }
 
 #[cfg(test)]
