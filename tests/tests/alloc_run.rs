@@ -53,10 +53,13 @@ fn assert_no_allocation_per_tick(args: &[&str]) {
         assert_eq!(a["allocations"], 0, "{args:?}: {a}");
         if a["process"] == "plant" {
             // Per car whose trip ended and whose process left: iceoryx2 updates the
-            // plant's connections to it, a few allocations at most, within a window
-            // of two BSM periods after the process is gone (run.rs).
+            // plant's connections to it, a few allocations at most. Leaving is a
+            // step of the lockstep: the plant reaps the process one BSM period after
+            // its last tick, and excuses the two BSM periods after that (and 2
+            // ticks), so at most 33 ticks per car, counted in ticks whatever the
+            // machine's load (`Lockstep::reap_left`).
             assert!(a["excused_allocations"].as_u64().unwrap() <= 4 * 16, "{a}");
-            assert!(a["excused_ticks"].as_u64().unwrap() <= 40 * 16, "{a}");
+            assert!(a["excused_ticks"].as_u64().unwrap() <= 33 * 16, "{a}");
         } else if a["process"] != "rsu" {
             assert_eq!(a["excused_ticks"], 0, "{a}");
         } else {

@@ -203,6 +203,25 @@ impl Children {
         }
     }
 
+    /// Wait for the process of `slot` to exit by itself, and kill it if it is still
+    /// alive after `limit`; either way it is reaped.
+    pub fn wait_exit(&mut self, slot: usize, limit: Duration) {
+        let Some(p) = self.procs.get_mut(self.by_slot[slot]).filter(|p| !p.exited) else {
+            return;
+        };
+        let start = Instant::now();
+        while matches!(p.child.try_wait(), Ok(None)) {
+            if start.elapsed() > limit {
+                let _ = p.child.kill();
+                let _: std::io::Result<ExitStatus> = p.child.wait();
+                break;
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        p.exited = true;
+        p.exited_k = Some(self.now_k);
+    }
+
     /// Start-up: every child still running, or which one is not.
     pub fn check_alive(&mut self) -> Result<(), String> {
         for p in &mut self.procs {

@@ -44,9 +44,11 @@ pub enum Trip {
     /// Its sensing says the trip is over: it answers this tick, then its process
     /// exits.
     Leaving,
-    /// Gone from the scenario: no sensing, no wake-up, nothing recorded; it costs
-    /// nothing more.
-    Left,
+    /// Gone from the scenario since tick `at_k`: no sensing, no wake-up, nothing
+    /// recorded; it costs nothing more once its process is reaped (`reap_left`).
+    Left {
+        at_k: u64,
+    },
 }
 
 /// Who answers for a slot each tick.
@@ -79,7 +81,7 @@ impl SlotState {
 
     /// Its process may exit by design (its trip ends).
     fn may_exit(self) -> bool {
-        matches!(self.trip, Trip::Leaving | Trip::Left)
+        matches!(self.trip, Trip::Leaving | Trip::Left { .. })
     }
 
     /// Its car is on the road this tick (sensed, recorded).
@@ -368,13 +370,13 @@ impl Lockstep {
                 && self.world.entry_clear(i)
             {
                 self.children.spawn_vehicle(i, self.ids[i])?;
-                self.excused_until_k = k + 2 * self.bsm_period + 2;
+                self.excuse_until(k + 2 * self.bsm_period + 2);
             }
             if self.children.spawned(i) && !on_road {
                 // Its process is starting: the plant's ports connect to its ports
                 // whenever they appear (iceoryx2 allocates then), which is work of
                 // the car's arrival, not of the tick.
-                self.excused_until_k = self.excused_until_k.max(k);
+                self.excuse_until(k);
             }
             let may_enter_now = on_road || crate::world::entry_tick(enter_s, step_s) <= k + 1;
             if may_enter_now && self.children.spawned(i) && !self.children.connected(i) {
@@ -385,7 +387,7 @@ impl Lockstep {
             }
             if on_road {
                 self.slots[i].trip = Trip::OnRoad;
-                self.excused_until_k = k + 2 * self.bsm_period + 2;
+                self.excuse_until(k + 2 * self.bsm_period + 2);
             }
         }
         Ok(Barrier::Answered)
@@ -703,12 +705,13 @@ impl Lockstep {
         self.buf.events.clear();
         self.mode_changes(k);
         self.world.step(k, &self.buf.cmds, &mut self.buf.events);
+        let until = k + self.exit_grace_ticks() + 2 * self.bsm_period + 2;
         for s in &mut self.slots {
             if s.trip == Trip::Leaving {
-                s.trip = Trip::Left;
-                // From the tick the car leaves: its process may exit, and be reaped
-                // by the wait (`newly_dead`), within this very tick.
-                self.excused_until_k = k + 2 * self.bsm_period + 2;
+                s.trip = Trip::Left { at_k: k };
+                // From the tick the car leaves its process may exit (and be reaped
+                // by the wait, `newly_dead`); by `reap_left` it has, at a known tick.
+                self.excused_until_k = self.excused_until_k.max(until);
             }
         }
         for e in &self.buf.events {
@@ -743,12 +746,41 @@ impl Lockstep {
         }
     }
 
-    /// After the tick: watch for the processes of cars that left, and whether this
-    /// tick's allocations are excused (per-event work).
+    /// Excuse the allocations of every tick up to `k` (an event's work), keeping any
+    /// longer window already excused.
+    fn excuse_until(&mut self, k: u64) {
+        self.excused_until_k = self.excused_until_k.max(k);
+    }
+
+    /// Ticks a car's process has to exit by itself after its last answer before the
+    /// plant waits for it (one BSM period).
+    fn exit_grace_ticks(&self) -> u64 {
+        self.bsm_period
+    }
+
+    /// After the tick: reap the processes of cars that left, and whether this tick's
+    /// allocations are excused (per-event work).
+    ///
+    /// Leaving is a step of the lockstep at a known tick, whatever the machine's
+    /// load: a car's process exits by itself after answering its last tick (`Left {
+    /// at_k }`), and `exit_grace_ticks` later the plant waits for that exit (killing a
+    /// process that outlives the answer timeout: its trip is over, so this is no node
+    /// failure). iceoryx2 in the plant updates its connections to the ports that went
+    /// away (allocating) at each service's next use, within two BSM periods of the
+    /// exit: so the work of a car's leaving falls in ticks `at_k ..= at_k + grace + 2
+    /// BSM periods + 2`, the window `step` excuses, and never later.
     pub fn reap_left(&mut self, k: u64) -> bool {
+        let grace = self.exit_grace_ticks();
         for i in 0..self.ids.len() {
-            if self.slots[i].trip == Trip::Left && !self.children.reaped(i) {
-                self.excused_until_k = k + 2 * self.bsm_period + 2;
+            let Trip::Left { at_k } = self.slots[i].trip else {
+                continue;
+            };
+            if self.children.reaped(i) {
+                continue;
+            }
+            if k >= at_k + grace {
+                self.children.wait_exit(i, self.answer_timeout);
+            } else {
                 self.children.try_reap(i);
             }
         }
