@@ -56,8 +56,9 @@ struct Args {
 const WINDOWS_AHEAD: usize = 8;
 
 fn main() -> Result<()> {
-    transport::private_files_from_now_on();
     let args = Args::parse();
+    transport::die_with_the_plant(&args.run_id)?;
+    transport::private_files_from_now_on();
     let fleet = Fleet::from_file(&args.fleet).map_err(|e| anyhow!("{e}"))?;
     if args.intersection >= fleet.intersections.len() {
         return Err(anyhow!(

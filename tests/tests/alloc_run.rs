@@ -132,6 +132,7 @@ fn cars_entering_and_leaving_a_corridor_allocate_only_per_event() {
             // starting, the plant's ports connecting to it), and two after its exit:
             // a bounded amount of work per car.
             let per_car = a["excused_allocations"].as_u64().unwrap() as f64 / cars as f64;
+            eprintln!("plant: {per_car:.1} excused allocations per car, {a}");
             assert!(per_car < 300.0, "{per_car} allocations per car: {a}");
             assert!(excused > 0, "{a}");
         } else if process.starts_with("rsu") {

@@ -51,3 +51,39 @@ fn bench_measures_the_bare_barrier_and_the_full_emulator_side_by_side() {
     let bound: usize = rest.split(',').next().unwrap().trim().parse().unwrap();
     assert!(queued.parse::<usize>().unwrap() <= bound, "{lag}");
 }
+
+/// `plant bench --startup`: the launcher's phases for each fleet size, in order
+/// (services, then every process started, then the first tick), and the teardown.
+#[test]
+fn bench_startup_reports_the_phases_from_launch_to_first_tick_for_each_size() {
+    let mut c = plant();
+    c.args(["bench", "--startup", "--cars", "16,64", "--reps", "1"]);
+    let o = run_with_timeout(c, Duration::from_secs(120));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8(o.stdout).unwrap();
+    for (cars, processes) in [(16, 18), (64, 66)] {
+        let row: Vec<f64> = text
+            .lines()
+            .find(|l| l.starts_with(&format!("| {cars} |")))
+            .unwrap_or_else(|| panic!("no row for {cars} cars: {text}"))
+            .split('|')
+            .map(str::trim)
+            .filter(|c| !c.is_empty())
+            .map(|c| c.parse().unwrap())
+            .collect();
+        let [n, procs, services, started, first, per_process_ms, teardown] = row[..] else {
+            panic!("{row:?}");
+        };
+        assert_eq!((n, procs), (cars as f64, processes as f64), "{text}");
+        assert!(
+            0.0 < services && services <= started && started <= first,
+            "{text}"
+        );
+        // Both printed to 2 decimals: the first tick's rounding, spread over the processes.
+        assert!(
+            (per_process_ms - first * 1e3 / procs).abs() <= 6.0 / procs,
+            "{text}"
+        );
+        assert!(teardown > 0.0, "{text}");
+    }
+}

@@ -61,8 +61,9 @@ struct Args {
 }
 
 fn main() -> Result<()> {
-    transport::private_files_from_now_on();
     let args = Args::parse();
+    transport::die_with_the_plant(&args.run_id)?;
+    transport::private_files_from_now_on();
     let fleet = Fleet::from_file(&args.fleet).map_err(|e| anyhow!("{e}"))?;
     let domain = Domain::new(&args.run_id)?;
     let node = domain.node(&format!("vehicle_{}", args.id))?;

@@ -2,16 +2,17 @@
 
 use anyhow::Result;
 use clap::Args;
-use plant::experiments::arterial_bench;
 use plant::experiments::bench::{BenchOptions, bench as run_bench};
+use plant::experiments::{arterial_bench, startup_bench};
 use plant::launch::BadArgument;
 use shared::policy::Policy;
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
-    /// Fleet sizes: 16 is the paper fleet, others are generated on 4 lanes.
-    #[arg(long, value_delimiter = ',', default_values_t = vec![16usize, 64, 256])]
-    pub cars: Vec<usize>,
+    /// Fleet sizes: 16 is the paper fleet, others are generated on 4 lanes [default:
+    /// 16,64,256; with --startup 16,64,256,1000].
+    #[arg(long, value_delimiter = ',')]
+    pub cars: Option<Vec<usize>>,
     #[arg(long, default_value_t = 3)]
     pub reps: usize,
     /// Sim time per run (s).
@@ -24,6 +25,10 @@ pub struct BenchArgs {
     /// policies, with its demand lasting `--demand-s`: speed, processes, memory.
     #[arg(long, conflicts_with_all = ["cars", "reps", "sim_s", "policy"])]
     pub arterial: bool,
+    /// Instead: time from `plant run` to the first tick, and the teardown, for the
+    /// fleet sizes of `--cars` (default 16, 64, 256, 1000), recording off.
+    #[arg(long, conflicts_with_all = ["arterial", "sim_s", "policy"])]
+    pub startup: bool,
     /// With `--arterial`: how long the demand lasts (s).
     #[arg(long, default_value_t = 1800.0, requires = "arterial")]
     pub demand_s: f64,
@@ -39,14 +44,25 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         print!("{report}");
         return Ok(());
     }
-    if a.cars.is_empty() || a.cars.contains(&0) || a.reps == 0 || a.sim_s <= 0.0 {
+    if a.startup {
+        // Without --cars: up to the thousand processes a corridor reaches.
+        let cars = a.cars.unwrap_or_else(|| vec![16, 64, 256, 1000]);
+        if cars.is_empty() || cars.contains(&0) || a.reps == 0 {
+            return Err(BadArgument("bench: --cars must list sizes > 0, --reps > 0".into()).into());
+        }
+        let report = startup_bench::bench(&cars, a.reps, |what| eprintln!("bench: {what}"))?;
+        print!("{report}");
+        return Ok(());
+    }
+    let cars = a.cars.unwrap_or_else(|| vec![16, 64, 256]);
+    if cars.is_empty() || cars.contains(&0) || a.reps == 0 || a.sim_s <= 0.0 {
         return Err(BadArgument(
             "bench: --cars must list sizes > 0, --reps > 0, --sim-s > 0".into(),
         )
         .into());
     }
     let opts = BenchOptions {
-        cars: a.cars,
+        cars,
         reps: a.reps,
         sim_s: a.sim_s,
         policy: a.policy,

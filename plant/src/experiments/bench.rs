@@ -63,7 +63,7 @@ struct Sample {
     rec_blocked_ms: f64,
 }
 
-fn fleet_of(cars: usize) -> Result<Fleet> {
+pub(crate) fn fleet_of(cars: usize) -> Result<Fleet> {
     if cars == 16 {
         return Ok(Fleet::paper());
     }

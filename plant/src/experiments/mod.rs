@@ -4,4 +4,5 @@ pub mod arterial_bench;
 pub mod bench;
 pub mod compare;
 pub mod fleetgen;
+pub mod startup_bench;
 pub mod sweep;

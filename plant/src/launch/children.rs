@@ -291,35 +291,12 @@ fn child_command(bin: &Path, a: &ChildArgs) -> Proc {
     // Own process group: a Ctrl-C in the terminal reaches the plant alone, which then
     // stops its children cleanly.
     std::os::unix::process::CommandExt::process_group(&mut p, 0);
-    die_with_the_plant(&mut p);
+    // It dies with the plant (`transport::die_with_the_plant`, its first step, from
+    // the plant's pid in the run id). No pre-exec hook and no change to the
+    // environment here: the spawn stays a `posix_spawn` that does not copy the
+    // plant's page tables as a fork does, nor the environment (an allocation per
+    // variable).
     p
-}
-
-/// A child dies with the plant from its first instruction on: the kernel sends it
-/// SIGTERM when the plant goes (`PR_SET_PDEATHSIG`, kept across exec), and a child
-/// whose plant died between fork and that call never starts. (Checking the parent in
-/// the lockstep loop alone left children of a plant killed during start-up running,
-/// blocked in start-up, for good.) What such a child leaves in shared memory the next
-/// run removes (`transport::stale_run_ids`).
-///
-/// The death signal follows the *thread* that forks: children are spawned from the
-/// plant's main thread, which lives as long as the run.
-fn die_with_the_plant(p: &mut Proc) {
-    let plant = std::process::id();
-    // SAFETY: the closure runs in the forked child before exec, where only
-    // async-signal-safe calls are allowed: prctl and getppid are system calls, and
-    // the error is built from errno without allocating (`from_raw_os_error`).
-    unsafe {
-        std::os::unix::process::CommandExt::pre_exec(p, move || {
-            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-            if libc::getppid() as u32 != plant {
-                return Err(std::io::Error::from_raw_os_error(libc::ESRCH));
-            }
-            Ok(())
-        });
-    }
 }
 
 /// Both child binaries are where the plant finds them, and of its own version

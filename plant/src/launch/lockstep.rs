@@ -21,10 +21,13 @@ use shared::msg::{
 };
 use transport::{Pub, RunServices, Sub, Wake, WakeListener};
 
+mod membership;
+pub use membership::Membership;
+
 use super::children::{Children, Death};
 use super::{HALT_DECEL_MPS2, NodeFailure};
 use crate::recording::writer::{Record, Recorder};
-use crate::world::{EventKind, PlantEvent, Presence, World};
+use crate::world::{EventKind, PlantEvent, World};
 
 /// How far ahead of its entry (s of sim time) a car's process is started, so that
 /// the lockstep seldom waits for it.
@@ -248,6 +251,8 @@ pub struct Lockstep {
     /// The run's services (after the ports: dropped after them), kept for the
     /// connections of cars entering during the run.
     services: RunServices,
+    /// What cars joining and leaving the running lockstep cost it (wall time).
+    pub membership: Membership,
 }
 
 /// What the lockstep is made of.
@@ -307,6 +312,7 @@ impl Lockstep {
             signal,
             excused_until_k: 0,
             services,
+            membership: Membership::default(),
         }
     }
 
@@ -342,83 +348,6 @@ impl Lockstep {
         self.record(k);
         self.step(k);
         Ok(Flow::Next)
-    }
-
-    /// Cars entering during the run: each one's process starts `SPAWN_AHEAD_S` of sim
-    /// time before its entry if its entry spot is clear then, else on the first tick
-    /// it is (a car held back by a queue reaching the road's start has no process
-    /// until the queue lets it in: the processes alive are the cars on the road and
-    /// the few about to be). Before the tick its car may enter at the end of, the
-    /// plant waits until the process has every port (`RunServices::vehicle_connected`)
-    /// and then tells the world the car is ready: what is sent in that tick, the car
-    /// hears on entering, whichever process ran first. From the tick its car is on
-    /// the road it is awaited like any other. Starting a process allocates:
-    /// per-event work.
-    fn admit_entering(&mut self, k: u64) -> Result<Barrier> {
-        let step_s = self.world.step_s;
-        for i in 0..self.ids.len() {
-            if self.slots[i].trip != Trip::Coming {
-                continue;
-            }
-            let car = &self.world.cars[i];
-            let (on_road, enter_s) = match car.presence {
-                Presence::Waiting { enter_s, .. } => (false, enter_s),
-                _ => (true, 0.0),
-            };
-            if !self.children.spawned(i)
-                && enter_s <= k as f64 * step_s + SPAWN_AHEAD_S
-                && self.world.entry_clear(i)
-            {
-                self.children.spawn_vehicle(i, self.ids[i])?;
-                self.excuse_until(k + 2 * self.bsm_period + 2);
-            }
-            if self.children.spawned(i) && !on_road {
-                // Its process is starting: the plant's ports connect to its ports
-                // whenever they appear (iceoryx2 allocates then), which is work of
-                // the car's arrival, not of the tick.
-                self.excuse_until(k);
-            }
-            let may_enter_now = on_road || crate::world::entry_tick(enter_s, step_s) <= k + 1;
-            if may_enter_now && self.children.spawned(i) && !self.children.connected(i) {
-                if let Barrier::Aborted = self.wait_connected(k, i)? {
-                    return Ok(Barrier::Aborted);
-                }
-                self.world.set_ready(i);
-            }
-            if on_road {
-                self.slots[i].trip = Trip::OnRoad;
-                self.excuse_until(k + 2 * self.bsm_period + 2);
-            }
-        }
-        Ok(Barrier::Answered)
-    }
-
-    /// Wait until the process of slot `i` has every port; a death (or a hang past the
-    /// answer timeout) is a node failure.
-    fn wait_connected(&mut self, k: u64, i: usize) -> Result<Barrier> {
-        let waited = Instant::now();
-        while !self.services.vehicle_connected(i) {
-            let mut remaining = 0;
-            let deaths = self.children.newly_dead();
-            if self.node_failures(k, deaths, &mut remaining) {
-                return Ok(Barrier::Aborted);
-            }
-            // It died, and the plant drives the car (`--on-node-failure continue`).
-            if self.slots[i].answerer == Answerer::Plant {
-                break;
-            }
-            if waited.elapsed() > self.answer_timeout {
-                let why = format!("no ports {:?} after its start", self.answer_timeout);
-                let hung: Vec<Death> = self.children.kill_hung(i, &why).into_iter().collect();
-                if self.node_failures(k, hung, &mut remaining) {
-                    return Ok(Barrier::Aborted);
-                }
-                break;
-            }
-            std::thread::sleep(Duration::from_micros(200));
-        }
-        self.children.mark_connected(i);
-        Ok(Barrier::Answered)
     }
 
     /// Every car still in the scenario gets its sensing for tick `k`.
@@ -744,46 +673,5 @@ impl Lockstep {
                 buf.last_mode[i] = Some((to, reason));
             }
         }
-    }
-
-    /// Excuse the allocations of every tick up to `k` (an event's work), keeping any
-    /// longer window already excused.
-    fn excuse_until(&mut self, k: u64) {
-        self.excused_until_k = self.excused_until_k.max(k);
-    }
-
-    /// Ticks a car's process has to exit by itself after its last answer before the
-    /// plant waits for it (one BSM period).
-    fn exit_grace_ticks(&self) -> u64 {
-        self.bsm_period
-    }
-
-    /// After the tick: reap the processes of cars that left, and whether this tick's
-    /// allocations are excused (per-event work).
-    ///
-    /// Leaving is a step of the lockstep at a known tick, whatever the machine's
-    /// load: a car's process exits by itself after answering its last tick (`Left {
-    /// at_k }`), and `exit_grace_ticks` later the plant waits for that exit (killing a
-    /// process that outlives the answer timeout: its trip is over, so this is no node
-    /// failure). iceoryx2 in the plant updates its connections to the ports that went
-    /// away (allocating) at each service's next use, within two BSM periods of the
-    /// exit: so the work of a car's leaving falls in ticks `at_k ..= at_k + grace + 2
-    /// BSM periods + 2`, the window `step` excuses, and never later.
-    pub fn reap_left(&mut self, k: u64) -> bool {
-        let grace = self.exit_grace_ticks();
-        for i in 0..self.ids.len() {
-            let Trip::Left { at_k } = self.slots[i].trip else {
-                continue;
-            };
-            if self.children.reaped(i) {
-                continue;
-            }
-            if k >= at_k + grace {
-                self.children.wait_exit(i, self.answer_timeout);
-            } else {
-                self.children.try_reap(i);
-            }
-        }
-        k <= self.excused_until_k
     }
 }

@@ -16,6 +16,19 @@ pub struct LoopSpeed {
     pub wall_s: f64,
 }
 
+/// Wall time of a run's phases around the loop (s): from `plant run`'s start until
+/// the run's services existed (`services_s`), until every process present at t = 0 was started (`spawn_s`) and until every port was
+/// connected, the first tick's start (`first_tick_s`, which includes `spawn_s`);
+/// from the stop tick until every process was reaped (`teardown_s`).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Phases {
+    /// Until the run's domain, its services and the plant's ports existed.
+    pub services_s: f64,
+    pub spawn_s: f64,
+    pub first_tick_s: f64,
+    pub teardown_s: f64,
+}
+
 /// Write `<recording>.run.json` and return its path.
 /// Each child's `started_s` and `exited_s` are sim times: the tick it was started in
 /// (0 before the first), and the tick the plant saw it exited in (null: still running
@@ -26,6 +39,8 @@ pub fn write_manifest(
     run_id: &str,
     children: &[ChildInfo],
     speed: &LoopSpeed,
+    phases: &Phases,
+    membership: &super::lockstep::Membership,
     lag: &RecorderLag,
 ) -> Result<PathBuf> {
     let path = crate::recording::writer::manifest_path(recording);
@@ -52,6 +67,20 @@ pub fn write_manifest(
             "sim_s": speed.sim_s,
             "wall_s": speed.wall_s,
             "sim_s_per_wall_s": speed.sim_s / speed.wall_s.max(1e-9),
+        },
+        "startup": {
+            "services_s": phases.services_s,
+            "spawn_s": phases.spawn_s,
+            "first_tick_s": phases.first_tick_s,
+        },
+        "teardown_s": phases.teardown_s,
+        // Cars that joined or left the running lockstep, and how long it stood still
+        // for them (wall time).
+        "membership": {
+            "joined": membership.joined,
+            "join_wait_s": membership.join_wait_s,
+            "left": membership.left,
+            "leave_wait_s": membership.leave_wait_s,
         },
         // How far the recorder's writer fell behind: batches queued at most (of the
         // bound) and the time the loop waited for it.

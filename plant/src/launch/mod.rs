@@ -24,8 +24,8 @@ use transport::{Domain, Role, RunServices, RunSize};
 
 pub use crate::BadArgument;
 pub use build::build_id;
-pub use lockstep::{Answerer, SlotState, Trip};
-pub use manifest::peak_rss_kb;
+pub use lockstep::{Answerer, Membership, SlotState, Trip};
+pub use manifest::{Phases, peak_rss_kb};
 pub use options::{
     DEFAULT_ANSWER_TIMEOUT_S, DEFAULT_MAX_SIM_S, DEFAULT_STARTUP_TIMEOUT_S, HALT_DECEL_MPS2,
     NodeFailure, RunLimits, RunOptions, Scenario, check_duration, check_fresh, check_out_dir,
@@ -94,6 +94,10 @@ pub struct RunResult {
     pub vehicle_peak_rss_kb: Option<u64>,
     /// How far the recorder's writer fell behind the loop.
     pub recorder_lag: RecorderLag,
+    /// Wall time of start-up and teardown.
+    pub phases: Phases,
+    /// Cars joining and leaving the running lockstep, and what they cost it.
+    pub membership: lockstep::Membership,
 }
 
 /// Removes the run's shared-memory files when the run ends, however it ends.
@@ -117,6 +121,7 @@ struct RunDomain {
 
 /// Run one scenario to its end: start-up, the lockstep loop, the stop.
 pub fn run(opts: RunOptions) -> Result<RunResult> {
+    let started = Instant::now();
     children::check_binaries()?;
     // What the run runs, and its recording keeps: every flow's cars for this seed.
     let fleet = opts.fleet.clone().released(opts.seed);
@@ -141,6 +146,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     };
     let services = RunServices::build(&node, Role::Creator, size, &ids)?;
     let ports = PlantPorts::open(&services)?;
+    let services_s = started.elapsed().as_secs_f64();
     let child_args = ChildArgs {
         run_id: d.run_id.clone(),
         fleet_path: d.fleet_path.clone(),
@@ -153,6 +159,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     // Cars entering later start their processes as they come.
     let present: Vec<bool> = opts.fleet.cars.iter().map(|c| c.enter_s == 0.0).collect();
     let mut children = Children::spawn(child_args, &ids, |i| present[i], &rsu_ids)?;
+    let spawn_s = started.elapsed().as_secs_f64();
     let startup = manifest::startup_spinner(opts.show_progress, ids.len() + rsu_ids.len());
     services
         .wait_until_connected(
@@ -202,7 +209,13 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         bare: opts.bare,
         signal,
     });
-    run_loop(&opts, &d.run_id, lockstep)
+    let phases = Phases {
+        services_s,
+        spawn_s,
+        first_tick_s: started.elapsed().as_secs_f64(),
+        teardown_s: 0.0,
+    };
+    run_loop(&opts, &d.run_id, lockstep, phases)
 }
 
 /// What dead launchers left in `/dev/shm`: removed, and said so.
@@ -268,7 +281,12 @@ fn limit_s(opts: &RunOptions) -> f64 {
 }
 
 /// The lockstep loop to the end of the run, then the stop.
-fn run_loop(opts: &RunOptions, run_id: &str, mut ls: Lockstep) -> Result<RunResult> {
+fn run_loop(
+    opts: &RunOptions,
+    run_id: &str,
+    mut ls: Lockstep,
+    phases: Phases,
+) -> Result<RunResult> {
     let step_s = opts.step_s;
     let limit_s = limit_s(opts);
     let max_k = (limit_s / step_s).round() as u64;
@@ -342,7 +360,25 @@ fn run_loop(opts: &RunOptions, run_id: &str, mut ls: Lockstep) -> Result<RunResu
         pb.finish_and_clear();
     }
     allocs.finish().context("writing the allocation report")?;
+    let speed = LoopSpeed {
+        ticks: k,
+        sim_s: k as f64 * step_s,
+        wall_s: loop_wall_s,
+    };
+    stop(opts, run_id, ls, ending, speed, phases, tick_wall_s)
+}
 
+/// The stop tick, the children reaped, the recording finished and the manifest
+/// written.
+fn stop(
+    opts: &RunOptions,
+    run_id: &str,
+    mut ls: Lockstep,
+    ending: Ending,
+    speed: LoopSpeed,
+    mut phases: Phases,
+    tick_wall_s: Vec<f64>,
+) -> Result<RunResult> {
     // Read before the stop tick: after it the vehicle may be gone already.
     let pids = ls.children.pids();
     // A vehicle's process still running (the first one listed: present from the start).
@@ -350,17 +386,22 @@ fn run_loop(opts: &RunOptions, run_id: &str, mut ls: Lockstep) -> Result<RunResu
         .iter()
         .find(|c| c.role.starts_with("vehicle") && c.exited_k.is_none())
         .and_then(|c| peak_rss_kb(c.pid));
-    ls.ports().send_stop(k, step_s);
+    let stopped = Instant::now();
+    ls.ports().send_stop(speed.ticks, opts.step_s);
     ls.children.reap(Duration::from_secs(2));
+    phases.teardown_s = stopped.elapsed().as_secs_f64();
 
     let (recording, recorder_lag) = ls.recorder.finish()?;
     let manifest = if opts.record && !opts.bare {
-        let speed = LoopSpeed {
-            ticks: k,
-            sim_s: k as f64 * step_s,
-            wall_s: loop_wall_s,
-        };
-        write_manifest(&recording, run_id, &pids, &speed, &recorder_lag)?
+        write_manifest(
+            &recording,
+            run_id,
+            &pids,
+            &speed,
+            &phases,
+            &ls.membership,
+            &recorder_lag,
+        )?
     } else {
         PathBuf::new()
     };
@@ -371,6 +412,8 @@ fn run_loop(opts: &RunOptions, run_id: &str, mut ls: Lockstep) -> Result<RunResu
         tick_wall_s,
         recorder_lag,
         vehicle_peak_rss_kb,
+        phases,
+        membership: ls.membership,
     })
 }
 

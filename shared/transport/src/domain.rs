@@ -39,6 +39,8 @@ impl Domain {
         // hung so in about one start-up timeout of ten). The domain is the run's alone
         // and the launcher removes all of it when the run ends (`remove_domain_files`).
         config.global.node.cleanup_dead_nodes_on_destruction = false;
+        config.global.node.cleanup_dead_nodes_on_creation = false;
+        config.global.service.cleanup_dead_nodes_on_open = false;
         Ok(Self {
             run_id: run_id.to_string(),
             config,
@@ -156,6 +158,17 @@ fn remove_with_prefix(prefix: &str) -> usize {
     removed
 }
 
+/// The pid of the plant that made run `run_id`: run ids are `p<pid>`, or `p<pid>r<n>`
+/// for several runs of one launcher (a sweep).
+pub fn launcher_pid(run_id: &str) -> Option<u32> {
+    let digits: String = run_id
+        .strip_prefix('p')?
+        .chars()
+        .take_while(char::is_ascii_digit)
+        .collect();
+    digits.parse().ok()
+}
+
 /// Run ids in `/dev/shm` whose launcher (`p<pid>...`) is no longer a live `plant`.
 pub fn stale_run_ids() -> Vec<String> {
     let Ok(entries) = std::fs::read_dir(SHM_DIR) else {
@@ -167,13 +180,7 @@ pub fn stale_run_ids() -> Vec<String> {
             let name = e.file_name().into_string().ok()?;
             let rest = name.strip_prefix("v2x_")?;
             let run_id = rest.split('_').next()?.to_string();
-            // `p<pid>` or `p<pid>r<n>` (several runs of one launcher, as in a sweep).
-            let digits: String = run_id
-                .strip_prefix('p')?
-                .chars()
-                .take_while(char::is_ascii_digit)
-                .collect();
-            let pid: u32 = digits.parse().ok()?;
+            let pid = launcher_pid(&run_id)?;
             (!launcher_alive(pid)).then_some(run_id)
         })
         .collect();

@@ -89,6 +89,10 @@ pub enum TransportError {
     Event { service: String, detail: String },
     #[error("start-up barrier: after {waited_s:.1} s still waiting for {missing}")]
     Barrier { waited_s: f64, missing: String },
+    #[error("the plant (pid {plant_pid}) is gone before this process started")]
+    Orphaned { plant_pid: u32 },
+    #[error("setting the parent-death signal: {0}")]
+    DeathSignal(#[source] std::io::Error),
 }
 
 fn detail(e: impl Debug) -> String {
@@ -110,6 +114,22 @@ mod tests {
     use super::*;
     use crate::services::pubsub;
     use shared::msg::{Bsm, Spat, TxMeta};
+
+    /// The plant's pid is read back from the run ids it makes (`p<pid>`, and
+    /// `p<pid>r<n>` in a sweep), and nothing else passes for one.
+    #[test]
+    fn a_run_id_names_its_launcher() {
+        assert_eq!(launcher_pid("p4242"), Some(4242));
+        assert_eq!(launcher_pid("p4242r17"), Some(4242));
+        for bad in ["", "p", "pr3", "x4242", "t4242wrongsize"] {
+            assert_eq!(launcher_pid(bad), None, "{bad}");
+        }
+        // A child whose run id names another process as its plant does not start.
+        assert!(matches!(
+            die_with_the_plant("p1"),
+            Err(TransportError::Orphaned { plant_pid: 1 })
+        ));
+    }
 
     /// A message of the wrong size (or type) never reaches a receiver: iceoryx2 checks
     /// the payload's type name, size and alignment when a port opens a service, so a

@@ -22,6 +22,34 @@ pub struct Lockstep {
     last_k: Option<u64>,
 }
 
+/// A child of run `run_id` dies with its plant from here on: the kernel sends it
+/// SIGTERM when the plant goes (`PR_SET_PDEATHSIG`), and a child whose plant died
+/// before that call (it is no longer the plant's child) does not go on. Call it first
+/// in `main`, with the run id the plant gave (`p<pid>...`, `launcher_pid`).
+///
+/// The plant used to set this between fork and exec (`pre_exec`), but a pre-exec hook
+/// makes the standard library fork instead of `posix_spawn`, and a fork copies the
+/// plant's page tables, which grow with the shared memory it maps for every car:
+/// start-up grew faster than the fleet (BENCHMARKS.md, "Start-up"). Here the same
+/// guarantee holds from the first step of the child's `main` (nothing before it waits
+/// on the plant), and the plant spawns without copying itself.
+pub fn die_with_the_plant(run_id: &str) -> Result<(), TransportError> {
+    let Some(plant_pid) = launcher_pid(run_id) else {
+        return Err(TransportError::Config {
+            run_id: run_id.to_string(),
+            detail: "a run id is p<plant pid>, as the plant gives it".into(),
+        });
+    };
+    // SAFETY: prctl(PR_SET_PDEATHSIG) only sets this process's parent-death signal.
+    if unsafe { libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) } != 0 {
+        return Err(TransportError::DeathSignal(std::io::Error::last_os_error()));
+    }
+    if std::os::unix::process::parent_id() != plant_pid {
+        return Err(TransportError::Orphaned { plant_pid });
+    }
+    Ok(())
+}
+
 /// How often a waiting child checks that its plant is still alive: a child of a
 /// killed plant exits within this (plus its current tick's work).
 pub const PARENT_POLL: Duration = Duration::from_millis(100);
