@@ -12,7 +12,7 @@ use shared::msg::{AirBsm, Bsm, Decision, Map, MsgClass, PlanEntry, Spat, Tick, T
 use shared::policy::Policy;
 use shared::radio::{Heard, RadioReceiver};
 use shared::signal::GreenWindow;
-use transport::{Domain, Lockstep, Pub, Role, RunServices, RunSize, Sub, TickWait};
+use transport::{Domain, Lockstep, Pub, Role, RunServices, RunSize, Sub, TickWait, WakeKind};
 
 /// Counts heap allocations per thread, to check the lockstep loop allocates nothing
 /// per tick (`transport::alloc_count`).
@@ -46,6 +46,9 @@ struct Args {
     /// nothing else: answer every tick at once.
     #[arg(long)]
     bare: bool,
+    /// The lockstep barrier's event mechanism, as the plant chose it.
+    #[arg(long, default_value_t = WakeKind::Semaphore)]
+    wake: WakeKind,
     /// `coop`: plan clusters from the BSMs heard; `ego`: signal only.
     #[arg(long, default_value_t = Policy::Ego)]
     policy: Policy,
@@ -69,12 +72,12 @@ fn main() -> Result<()> {
         ));
     }
     let domain = Domain::new(&args.run_id)?;
-    let node = domain.node(&format!("rsu_{}", args.intersection))?;
+    let nodes = domain.nodes(&format!("rsu_{}", args.intersection), args.wake)?;
     let size = RunSize {
         vehicles: fleet.cars.len(),
         rsus: fleet.intersections.len(),
     };
-    let services = RunServices::build(&node, Role::Opener, size, &[])?;
+    let services = RunServices::build(&nodes, Role::Opener, size, &[])?;
     let ports = RsuPorts::open(&services)?;
     let mut lockstep = Lockstep::new(&services, args.slot)?;
     if args.bare {

@@ -18,11 +18,16 @@ fn bench_measures_the_bare_barrier_and_the_full_emulator_side_by_side() {
         .filter(|l| l.starts_with("| 16 |"))
         .map(|l| l.split('|').map(str::trim).collect())
         .collect();
-    assert_eq!(rows.len(), 3, "{text}");
+    assert_eq!(rows.len(), 4, "{text}");
     let modes: Vec<&str> = rows.iter().map(|r| r[3]).collect();
     assert_eq!(
         modes,
-        ["bare barrier", "full, recording on", "full, recording off"]
+        [
+            "bare barrier, socket",
+            "bare barrier, semaphore",
+            "full, recording on",
+            "full, recording off"
+        ]
     );
     for r in &rows {
         // Median tick time: a positive number of microseconds.
@@ -42,11 +47,20 @@ fn bench_measures_the_bare_barrier_and_the_full_emulator_side_by_side() {
             .position(|h| h.starts_with(name))
             .unwrap_or_else(|| panic!("no column {name}: {text}"))
     };
-    // The full emulator costs more than waking the processes alone.
-    let ratio: f64 = rows[1][col("full / bare")].parse().unwrap();
-    assert!(ratio > 1.0, "{text}");
+    // The full emulator costs more than waking the processes alone, on the same
+    // (semaphore) barrier, which is the unit of the column.
+    let ratio = |row: usize| -> f64 { rows[row][col("/ bare semaphore")].parse().unwrap() };
+    assert_eq!(ratio(1), 1.0, "{text}");
+    assert!(ratio(2) > 1.0, "{text}");
+    // Both barriers compared in the run itself.
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("bare barrier, semaphore / socket"))
+        .unwrap_or_else(|| panic!("{text}"));
+    let r: f64 = line.rsplit(' ').next().unwrap().parse().unwrap();
+    assert!((r - ratio(1) / ratio(0)).abs() < 0.02, "{line}: {text}");
     // The recorder's lag is reported: batches queued of the bound, time blocked.
-    let lag = rows[1][col("writer lag")];
+    let lag = rows[2][col("writer lag")];
     let (queued, rest) = lag.split_once(" of ").unwrap_or_else(|| panic!("{lag}"));
     let bound: usize = rest.split(',').next().unwrap().trim().parse().unwrap();
     assert!(queued.parse::<usize>().unwrap() <= bound, "{lag}");

@@ -14,7 +14,7 @@ use shared::msg::{
 };
 use shared::policy::Policy;
 use shared::radio::{Heard, RadioReceiver};
-use transport::{Domain, Lockstep, Pub, Role, RunServices, RunSize, Sub, TickWait};
+use transport::{Domain, Lockstep, Pub, Role, RunServices, RunSize, Sub, TickWait, WakeKind};
 use vehicle::{CoopController, EgoController, Envelope, HumanDriver, Inbox, OnboardMap, bsm_of};
 
 /// Counts heap allocations per thread, to check the lockstep loop allocates nothing
@@ -58,6 +58,9 @@ struct Args {
     /// nothing else: answer every tick at once.
     #[arg(long)]
     bare: bool,
+    /// The lockstep barrier's event mechanism, as the plant chose it.
+    #[arg(long, default_value_t = WakeKind::Semaphore)]
+    wake: WakeKind,
 }
 
 fn main() -> Result<()> {
@@ -66,12 +69,12 @@ fn main() -> Result<()> {
     transport::private_files_from_now_on();
     let fleet = Fleet::from_file(&args.fleet).map_err(|e| anyhow!("{e}"))?;
     let domain = Domain::new(&args.run_id)?;
-    let node = domain.node(&format!("vehicle_{}", args.id))?;
+    let nodes = domain.nodes(&format!("vehicle_{}", args.id), args.wake)?;
     let size = RunSize {
         vehicles: fleet.cars.len(),
         rsus: fleet.intersections.len(),
     };
-    let services = RunServices::build(&node, Role::Opener, size, &[args.id])?;
+    let services = RunServices::build(&nodes, Role::Opener, size, &[args.id])?;
     // Every port before the `sensed` subscriber: the plant takes that one as the sign
     // that a car entering during the run is ready (`RunServices::vehicle_connected`).
     let mut lockstep = Lockstep::new(&services, args.slot)?;

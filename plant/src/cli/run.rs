@@ -44,6 +44,11 @@ pub struct RunArgs {
     /// finished), or go on with the dead car braked to a stop and its radio silent.
     #[arg(long, value_enum, default_value_t = OnNodeFailure::Abort)]
     pub on_node_failure: OnNodeFailure,
+    /// How the lockstep wakes every process each tick: `semaphore` (a process-shared
+    /// semaphore in shared memory) or `socket` (iceoryx2's default event). The
+    /// recording is the same either way.
+    #[arg(long, default_value_t = transport::WakeKind::Semaphore)]
+    pub wake: transport::WakeKind,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -65,6 +70,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     launch::check_fresh(&[out.clone(), manifest], a.force)?;
     let mut opts = RunOptions::of_scenario(&scenario, a.policy, out);
     opts.seed = a.seed;
+    opts.wake = a.wake;
     opts.step_s = a.step;
     opts.duration_s = a.duration;
     limits.apply(&mut opts);

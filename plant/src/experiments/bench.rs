@@ -22,6 +22,7 @@ use shared::policy::Policy;
 
 use crate::experiments::fleetgen::{GenOptions, generate};
 use crate::launch::{RunOptions, run};
+use transport::WakeKind;
 
 #[derive(Debug, Clone)]
 pub struct BenchOptions {
@@ -34,15 +35,25 @@ pub struct BenchOptions {
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Mode {
-    Bare,
+    /// The bare barrier on the given event mechanism.
+    Bare(WakeKind),
     Full,
     FullNoRecording,
 }
 
 impl Mode {
+    /// Interleaved in this order; the full runs use the default mechanism.
+    const ALL: [Mode; 4] = [
+        Mode::Bare(WakeKind::Socket),
+        Mode::Bare(WakeKind::Semaphore),
+        Mode::Full,
+        Mode::FullNoRecording,
+    ];
+
     fn name(self) -> &'static str {
         match self {
-            Mode::Bare => "bare barrier",
+            Mode::Bare(WakeKind::Socket) => "bare barrier, socket",
+            Mode::Bare(WakeKind::Semaphore) => "bare barrier, semaphore",
             Mode::Full => "full, recording on",
             Mode::FullNoRecording => "full, recording off",
         }
@@ -61,6 +72,8 @@ struct Sample {
     /// for it (ms).
     rec_queued: f64,
     rec_blocked_ms: f64,
+    /// Context switches per tick, voluntary and involuntary, all processes.
+    csw_per_tick: (f64, f64),
 }
 
 pub(crate) fn fleet_of(cars: usize) -> Result<Fleet> {
@@ -79,17 +92,32 @@ pub(crate) fn fleet_of(cars: usize) -> Result<Fleet> {
     .map_err(|e| anyhow::anyhow!("generating {cars} cars: {e}"))
 }
 
-/// CPU seconds (user + system) of this process and its reaped children so far.
-fn cpu_s() -> f64 {
+/// What `getrusage` says of this process and its reaped children so far, added up.
+#[derive(Debug, Clone, Copy)]
+struct Usage {
+    /// CPU seconds, user + system.
+    cpu_s: f64,
+    /// Context switches: voluntary (a process blocked: a wait), involuntary
+    /// (preempted).
+    voluntary: f64,
+    involuntary: f64,
+}
+
+fn usage() -> Usage {
     let get = |who| {
         // SAFETY: rusage is plain data (integers), for which all zeros is a value.
         let mut u: libc::rusage = unsafe { std::mem::zeroed() };
         // SAFETY: getrusage only writes the struct it is given, which lives here.
         unsafe { libc::getrusage(who, &mut u) };
-        let t = |tv: libc::timeval| tv.tv_sec as f64 + tv.tv_usec as f64 * 1e-6;
-        t(u.ru_utime) + t(u.ru_stime)
+        u
     };
-    get(libc::RUSAGE_SELF) + get(libc::RUSAGE_CHILDREN)
+    let (me, kids) = (get(libc::RUSAGE_SELF), get(libc::RUSAGE_CHILDREN));
+    let t = |tv: libc::timeval| tv.tv_sec as f64 + tv.tv_usec as f64 * 1e-6;
+    Usage {
+        cpu_s: t(me.ru_utime) + t(me.ru_stime) + t(kids.ru_utime) + t(kids.ru_stime),
+        voluntary: (me.ru_nvcsw + kids.ru_nvcsw) as f64,
+        involuntary: (me.ru_nivcsw + kids.ru_nivcsw) as f64,
+    }
 }
 
 fn one(fleet: &Fleet, mode: Mode, opts: &BenchOptions, dir: &Path) -> Result<Sample> {
@@ -99,13 +127,14 @@ fn one(fleet: &Fleet, mode: Mode, opts: &BenchOptions, dir: &Path) -> Result<Sam
     o.fleet_source = format!("bench: {} cars", fleet.cars.len());
     o.duration_s = Some(sim_s);
     o.record = mode == Mode::Full;
-    o.bare = mode == Mode::Bare;
+    if let Mode::Bare(wake) = mode {
+        o.bare = true;
+        o.wake = wake;
+    }
     o.time_ticks = true;
-    let cpu0 = cpu_s();
-    let t0 = Instant::now();
+    let u0 = usage();
     let r = run(o)?;
-    let _wall = t0.elapsed();
-    let cpu = cpu_s() - cpu0;
+    let u1 = usage();
     if let Ok(dir) = std::env::var("V2X_TICK_TRACE") {
         let text: String = r
             .tick_wall_s
@@ -130,7 +159,12 @@ fn one(fleet: &Fleet, mode: Mode, opts: &BenchOptions, dir: &Path) -> Result<Sam
         median_us: q(0.5) * 1e6,
         p99_us: q(0.99) * 1e6,
         sim_per_wall: ticks.len() as f64 * 0.01 / loop_s,
-        cpu_s: cpu,
+        cpu_s: u1.cpu_s - u0.cpu_s,
+        // Of the whole run, start-up and teardown included, per tick of its loop.
+        csw_per_tick: (
+            (u1.voluntary - u0.voluntary) / ticks.len().max(1) as f64,
+            (u1.involuntary - u0.involuntary) / ticks.len().max(1) as f64,
+        ),
         vehicle_rss_mb: r.vehicle_peak_rss_kb.unwrap_or(0) as f64 / 1024.0,
         rec_bytes_per_sim_s: if mode == Mode::Full {
             bytes as f64 / sim_s
@@ -163,12 +197,16 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Stri
     );
     let _ = writeln!(
         report,
-        "| cars | processes | mode | tick median (us) | tick p99 (us) | sim s / wall s | CPU s | per car-tick (us) | vehicle RSS (MB) | recording (kB / sim s) | writer lag (batches queued, loop blocked ms) | full / bare |"
+        "| cars | processes | mode | tick median (us) | tick p99 (us) | sim s / wall s | CPU s | per car-tick (us) | context switches / tick (voluntary, involuntary) | vehicle RSS (MB) | recording (kB / sim s) | writer lag (batches queued, loop blocked ms) | / bare semaphore |"
     );
-    let _ = writeln!(report, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        report,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
+    let mut wake_ratios = Vec::new();
     for &cars in &opts.cars {
         let fleet = fleet_of(cars)?;
-        let modes = [Mode::Bare, Mode::Full, Mode::FullNoRecording];
+        let modes = Mode::ALL;
         let mut samples: Vec<Vec<Sample>> = vec![Vec::new(); modes.len()];
         for rep in 0..opts.reps {
             for (i, m) in modes.iter().enumerate() {
@@ -184,48 +222,17 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Stri
                 );
             }
         }
-        let bare_median = median(samples[0].iter().map(|s| s.median_us).collect());
-        for (i, m) in modes.iter().enumerate() {
-            let s = &samples[i];
-            let col = |f: fn(&Sample) -> f64| {
-                let v: Vec<f64> = s.iter().map(f).collect();
-                (min(&v), median(v))
-            };
-            let (med_min, med_med) = col(|x| x.median_us);
-            let (p99_min, p99_med) = col(|x| x.p99_us);
-            let (spw_min, spw_med) = col(|x| x.sim_per_wall);
-            let (cpu_min, cpu_med) = col(|x| x.cpu_s);
-            let rss = median(s.iter().map(|x| x.vehicle_rss_mb).collect());
-            let rec = median(s.iter().map(|x| x.rec_bytes_per_sim_s).collect());
-            let queued = s.iter().map(|x| x.rec_queued).fold(0.0, f64::max);
-            let blocked = s.iter().map(|x| x.rec_blocked_ms).fold(0.0, f64::max);
-            let ratio = if *m == Mode::Bare {
-                "1".to_string()
-            } else {
-                format!("{:.2}", med_med / bare_median)
-            };
-            let _ = writeln!(
-                report,
-                "| {cars} | {} | {} | {med_min:.0} / {med_med:.0} | {p99_min:.0} / {p99_med:.0} | {spw_min:.1} / {spw_med:.1} | {cpu_min:.2} / {cpu_med:.2} | {:.2} | {rss:.1} | {} | {} | {ratio} |",
-                cars + 2,
-                m.name(),
-                med_med / cars as f64,
-                if *m == Mode::Full {
-                    format!("{:.0}", rec / 1e3)
-                } else {
-                    "-".into()
-                },
-                if *m == Mode::Full {
-                    format!(
-                        "{queued:.0} of {}, {blocked:.1}",
-                        crate::recording::writer::BATCHES
-                    )
-                } else {
-                    "-".into()
-                },
-            );
-        }
+        wake_ratios.push((cars, rows(&mut report, cars, &modes, &samples)));
     }
+    let _ = writeln!(
+        report,
+        "\nbare barrier, semaphore / socket (median tick, in this run): {}",
+        wake_ratios
+            .iter()
+            .map(|(cars, r)| format!("{cars} cars {r:.2}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     if opts.cars.contains(&16) {
         paper_to_the_end(opts, &dir, &mut progress, &mut report)?;
     }
@@ -240,6 +247,60 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Stri
     );
     let _ = std::fs::remove_dir_all(&dir);
     Ok(report)
+}
+
+/// The table's rows of one fleet size, from its samples by mode (in `Mode::ALL`'s
+/// order); returns the semaphore barrier's median tick over the socket one's.
+fn rows(report: &mut String, cars: usize, modes: &[Mode], samples: &[Vec<Sample>]) -> f64 {
+    // Full against bare on the same (default) mechanism; the socket barrier
+    // against the semaphore one.
+    let bare_median = |wake: WakeKind| {
+        let i = modes
+            .iter()
+            .position(|m| *m == Mode::Bare(wake))
+            .unwrap_or(0);
+        median(samples[i].iter().map(|s| s.median_us).collect())
+    };
+    let baseline = bare_median(WakeKind::Semaphore);
+    for (i, m) in modes.iter().enumerate() {
+        let s = &samples[i];
+        let col = |f: fn(&Sample) -> f64| {
+            let v: Vec<f64> = s.iter().map(f).collect();
+            (min(&v), median(v))
+        };
+        let (med_min, med_med) = col(|x| x.median_us);
+        let (p99_min, p99_med) = col(|x| x.p99_us);
+        let (spw_min, spw_med) = col(|x| x.sim_per_wall);
+        let (cpu_min, cpu_med) = col(|x| x.cpu_s);
+        let rss = median(s.iter().map(|x| x.vehicle_rss_mb).collect());
+        let vol = median(s.iter().map(|x| x.csw_per_tick.0).collect());
+        let invol = median(s.iter().map(|x| x.csw_per_tick.1).collect());
+        let rec = median(s.iter().map(|x| x.rec_bytes_per_sim_s).collect());
+        let queued = s.iter().map(|x| x.rec_queued).fold(0.0, f64::max);
+        let blocked = s.iter().map(|x| x.rec_blocked_ms).fold(0.0, f64::max);
+        let ratio = format!("{:.2}", med_med / baseline);
+        let _ = writeln!(
+            report,
+            "| {cars} | {} | {} | {med_min:.0} / {med_med:.0} | {p99_min:.0} / {p99_med:.0} | {spw_min:.1} / {spw_med:.1} | {cpu_min:.2} / {cpu_med:.2} | {:.2} | {vol:.1}, {invol:.1} | {rss:.1} | {} | {} | {ratio} |",
+            cars + 2,
+            m.name(),
+            med_med / cars as f64,
+            if *m == Mode::Full {
+                format!("{:.0}", rec / 1e3)
+            } else {
+                "-".into()
+            },
+            if *m == Mode::Full {
+                format!(
+                    "{queued:.0} of {}, {blocked:.1}",
+                    crate::recording::writer::BATCHES
+                )
+            } else {
+                "-".into()
+            },
+        );
+    }
+    baseline / bare_median(WakeKind::Socket)
 }
 
 /// The paper scenario as `plant run` runs it (default settings, recording on), from

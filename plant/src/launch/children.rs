@@ -17,6 +17,7 @@ pub struct ChildArgs {
     pub seed: u64,
     pub policy: Policy,
     pub bare: bool,
+    pub wake: transport::WakeKind,
 }
 
 /// One child process and the lockstep slot it answers for.
@@ -284,6 +285,8 @@ fn child_command(bin: &Path, a: &ChildArgs) -> Proc {
         .arg(a.seed.to_string())
         .arg("--faults")
         .arg(&a.faults_path)
+        .arg("--wake")
+        .arg(a.wake.name())
         .stdin(Stdio::null());
     if a.bare {
         p.arg("--bare");

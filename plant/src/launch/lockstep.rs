@@ -34,7 +34,7 @@ use crate::world::{EventKind, PlantEvent, World};
 const SPAWN_AHEAD_S: f64 = 1.0;
 
 /// How long the plant waits for a tick's done before it checks its children.
-const DONE_POLL: Duration = Duration::from_millis(100);
+pub(super) const DONE_POLL: Duration = Duration::from_millis(100);
 
 /// Where a car is in its trip, as the lockstep sees it. The RSU's slot is always
 /// `OnRoad`.
@@ -114,8 +114,8 @@ impl PlantPorts {
         let size = services.size;
         Ok(Self {
             tick: transport::publisher(&services.tick, "tick")?,
-            tick_wake: transport::notifier(&services.tick_event, "tick", 0)?,
-            done: transport::listener(&services.done_event, "done")?,
+            tick_wake: services.tick_event.notifier("tick", 0)?,
+            done: services.done_event.listener("done")?,
             sensed: services
                 .sensed
                 .iter()
@@ -141,7 +141,7 @@ impl PlantPorts {
             _pad: [0; 7],
         };
         let _ = transport::send(&self.tick, stop, "tick");
-        let _ = transport::notify(&self.tick_wake, "tick");
+        let _ = self.tick_wake.notify("tick");
     }
 }
 
@@ -378,7 +378,7 @@ impl Lockstep {
             _pad: [0; 7],
         };
         transport::send(&self.ports.tick, tick, "tick")?;
-        transport::notify(&self.ports.tick_wake, "tick")?;
+        self.ports.tick_wake.notify("tick")?;
         self.recorder.record(k, Record::Tick(tick));
         Ok(())
     }
@@ -393,10 +393,16 @@ impl Lockstep {
         let waited = Instant::now();
         while remaining > 0 {
             let answered = &mut self.answered;
-            let fired = transport::wait(&self.ports.done, "done", DONE_POLL, |id| {
-                if id < slots && !answered[id] {
-                    answered[id] = true;
-                    remaining -= 1;
+            // Ids past the slots are the plant's watch (`transport::DoneWatch`): a
+            // poll period went by.
+            let mut from_children = 0;
+            self.ports.done.wait_for_done("done", DONE_POLL, |id| {
+                if id < slots {
+                    from_children += 1;
+                    if !answered[id] {
+                        answered[id] = true;
+                        remaining -= 1;
+                    }
                 }
             })?;
             if self.signalled() != 0 {
@@ -405,7 +411,7 @@ impl Lockstep {
             // Children are polled only when a wait went by with no answer: a poll is a
             // wait4 per child, far dearer than a wake-up, and a dead child is found
             // within one poll period all the same.
-            if remaining > 0 && fired == 0 {
+            if remaining > 0 && from_children == 0 {
                 let deaths = self.children.newly_dead();
                 if self.node_failures(k, deaths, &mut remaining) {
                     return Ok(Barrier::Aborted);

@@ -137,14 +137,16 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     let d = make_domain(&opts)?;
     let _cleanup = DomainGuard(d.run_id.clone());
 
-    let node = d.domain.node("plant")?;
+    let nodes = d.domain.nodes("plant", opts.wake)?;
     let ids: Vec<u32> = opts.fleet.cars.iter().map(|c| c.id).collect();
     let rsu_ids: Vec<u32> = opts.fleet.intersections.iter().map(|i| i.id).collect();
     let size = RunSize {
         vehicles: ids.len(),
         rsus: rsu_ids.len(),
     };
-    let services = RunServices::build(&node, Role::Creator, size, &ids)?;
+    let services = RunServices::build(&nodes, Role::Creator, size, &ids)?;
+    // Dropped before `_cleanup` removes the domain's files.
+    let _watch = transport::DoneWatch::start(&d.domain, size, opts.wake, lockstep::DONE_POLL)?;
     let ports = PlantPorts::open(&services)?;
     let services_s = started.elapsed().as_secs_f64();
     let child_args = ChildArgs {
@@ -155,6 +157,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         seed: opts.seed,
         policy: opts.policy,
         bare: opts.bare,
+        wake: opts.wake,
     };
     // Cars entering later start their processes as they come.
     let present: Vec<bool> = opts.fleet.cars.iter().map(|c| c.enter_s == 0.0).collect();

@@ -269,6 +269,8 @@ pub struct RunOptions {
     /// barrier alone (children answer every tick at once, no physics, no channel).
     pub record: bool,
     pub bare: bool,
+    /// The lockstep barrier's event mechanism (`plant bench` measures both).
+    pub wake: transport::WakeKind,
     /// Keep the wall time of every tick in `RunResult::tick_wall_s` (benchmarks; 8
     /// bytes a tick, so off for ordinary runs, whose memory must stay flat).
     pub time_ticks: bool,
@@ -300,6 +302,7 @@ impl RunOptions {
             answer_timeout_s: DEFAULT_ANSWER_TIMEOUT_S,
             record: true,
             bare: false,
+            wake: transport::WakeKind::default(),
             time_ticks: false,
         }
     }

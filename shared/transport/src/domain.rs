@@ -66,18 +66,44 @@ impl Domain {
     /// Our process owns signals (the plant's Ctrl-C handling, the children's parent
     /// watch), so iceoryx2 must not install its own handlers.
     pub fn node(&self, name: &str) -> Result<IpcNode, TransportError> {
-        let err = |d: String| TransportError::NodeCreation {
-            node: name.to_string(),
+        node_on::<ipc::Service>(&self.config, name)
+    }
+
+    /// The configuration of the barrier's own domain (`barrier.rs`): the run's, with
+    /// prefix `v2x_<run>_sem_` and root `/dev/shm/v2x_<run>_sem_root/`, so it is
+    /// removed with the run and invisible to a process on the ordinary domain.
+    pub(crate) fn barrier_config(&self) -> Result<Config, TransportError> {
+        let cfg_err = |d: String| TransportError::Config {
+            run_id: self.run_id.clone(),
             detail: d,
         };
-        let node_name = NodeName::new(name).map_err(|e| err(detail(e)))?;
-        NodeBuilder::new()
-            .name(&node_name)
-            .config(&self.config)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .map_err(|e| err(detail(e)))
+        let prefix = format!("{}sem_", self.prefix());
+        let mut config = self.config.clone();
+        config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| cfg_err(detail(e)))?;
+        let root = format!("{SHM_DIR}/{prefix}root/");
+        config
+            .global
+            .set_root_path(&Path::new(root.as_bytes()).map_err(|e| cfg_err(detail(e)))?);
+        Ok(config)
     }
+}
+
+/// A node of service variant `S` on `config`, without iceoryx2's signal handlers.
+pub(crate) fn node_on<S: iceoryx2::service::Service>(
+    config: &Config,
+    name: &str,
+) -> Result<Node<S>, TransportError> {
+    let err = |d: String| TransportError::NodeCreation {
+        node: name.to_string(),
+        detail: d,
+    };
+    let node_name = NodeName::new(name).map_err(|e| err(detail(e)))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<S>()
+        .map_err(|e| err(detail(e)))
 }
 
 /// Remove every file and directory of the run `run_id` from `/dev/shm`. Call only when

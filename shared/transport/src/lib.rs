@@ -43,7 +43,6 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
 use shared::msg::{AirBsm, Bsm, Command, Decision, Map, PlanEntry, Sensed, Spat, Tick, TxMeta};
@@ -53,10 +52,6 @@ pub type Sub<T, H = ()> = Subscriber<ipc::Service, T, H>;
 /// A broadcast service: the payload travels with the radio's [`TxMeta`] header.
 pub type Air<T> = PubSubFactory<ipc::Service, T, TxMeta>;
 pub type IpcNode = Node<ipc::Service>;
-/// An event port that wakes (a tick's `tick`, a child's `done`).
-pub type Wake = Notifier<ipc::Service>;
-/// An event port that waits to be woken.
-pub type WakeListener = Listener<ipc::Service>;
 pub use iceoryx2::prelude::EventId;
 
 /// Where the shared-memory files of every run live.
@@ -99,11 +94,13 @@ fn detail(e: impl Debug) -> String {
     format!("{e:?}")
 }
 
+mod barrier;
 mod domain;
 mod lockstep;
 mod ports;
 mod services;
 
+pub use barrier::*;
 pub use domain::*;
 pub use lockstep::*;
 pub use ports::*;

@@ -16,8 +16,8 @@ pub enum TickWait {
 /// A child's side of the lockstep barrier: wait for tick k, and say done with it.
 pub struct Lockstep {
     tick: Sub<Tick>,
-    tick_listener: Listener<ipc::Service>,
-    done: Notifier<ipc::Service>,
+    tick_listener: WakeListener,
+    done: Wake,
     parent_pid: u32,
     last_k: Option<u64>,
 }
@@ -50,16 +50,18 @@ pub fn die_with_the_plant(run_id: &str) -> Result<(), TransportError> {
     Ok(())
 }
 
-/// How often a waiting child checks that its plant is still alive: a child of a
-/// killed plant exits within this (plus its current tick's work).
+/// How often a child waiting on a socket barrier checks that its plant is still
+/// alive: a child of a killed plant exits within this (plus its current tick's
+/// work). On the semaphore barrier the wait blocks until the next tick, and a child
+/// of a killed plant goes by `PR_SET_PDEATHSIG` (`die_with_the_plant`).
 pub const PARENT_POLL: Duration = Duration::from_millis(100);
 
 impl Lockstep {
     pub fn new(services: &RunServices, slot: usize) -> Result<Self, TransportError> {
         Ok(Self {
             tick: subscriber(&services.tick, "tick")?,
-            tick_listener: listener(&services.tick_event, "tick")?,
-            done: notifier(&services.done_event, "done", slot)?,
+            tick_listener: services.tick_event.listener("tick")?,
+            done: services.done_event.notifier("done", slot)?,
             parent_pid: std::os::unix::process::parent_id(),
             last_k: None,
         })
@@ -84,12 +86,13 @@ impl Lockstep {
             if std::os::unix::process::parent_id() != self.parent_pid {
                 return Ok(TickWait::Orphaned);
             }
-            wait(&self.tick_listener, "tick", PARENT_POLL, |_| {})?;
+            self.tick_listener
+                .wait_for_tick("tick", PARENT_POLL, |_| {})?;
         }
     }
 
     pub fn done(&self) -> Result<(), TransportError> {
-        notify(&self.done, "done")
+        self.done.notify("done")
     }
 
     /// The benchmark baseline (`--bare`): answer every tick at once until the stop

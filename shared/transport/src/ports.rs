@@ -44,36 +44,6 @@ pub fn subscriber_deep<T: Debug + ZeroCopySend + 'static, H: Debug + ZeroCopySen
         })
 }
 
-pub fn notifier(
-    factory: &EventFactory<ipc::Service>,
-    service: &str,
-    id: usize,
-) -> Result<Notifier<ipc::Service>, TransportError> {
-    factory
-        .notifier_builder()
-        .default_event_id(EventId::new(id))
-        .create()
-        .map_err(|e| TransportError::PortCreation {
-            port: "notifier",
-            service: service.into(),
-            detail: detail(e),
-        })
-}
-
-pub fn listener(
-    factory: &EventFactory<ipc::Service>,
-    service: &str,
-) -> Result<Listener<ipc::Service>, TransportError> {
-    factory
-        .listener_builder()
-        .create()
-        .map_err(|e| TransportError::PortCreation {
-            port: "listener",
-            service: service.into(),
-            detail: detail(e),
-        })
-}
-
 /// Write `value` into loaned shared memory and publish it: no copy through the heap.
 pub fn send<T: Debug + ZeroCopySend + Copy + 'static>(
     publisher: &Pub<T>,
@@ -244,31 +214,5 @@ pub fn drain<T: Debug + ZeroCopySend + Copy + 'static, H: Debug + ZeroCopySend +
                 });
             }
         }
-    }
-}
-
-pub fn notify(n: &Notifier<ipc::Service>, service: &str) -> Result<(), TransportError> {
-    n.notify().map(|_| ()).map_err(|e| TransportError::Event {
-        service: service.into(),
-        detail: detail(e),
-    })
-}
-
-/// Wait up to `timeout` for notifications; calls `f` with each fired event id and
-/// returns how many ids fired. A signal that interrupts the wait ends it early with
-/// nothing fired: the caller's loop looks at its signal flag and waits again.
-pub fn wait(
-    l: &Listener<ipc::Service>,
-    service: &str,
-    timeout: Duration,
-    mut f: impl FnMut(usize),
-) -> Result<u64, TransportError> {
-    match l.timed_wait(|a| f(a.id.as_value()), timeout) {
-        Ok(n) => Ok(n),
-        Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(0),
-        Err(e) => Err(TransportError::Event {
-            service: service.into(),
-            detail: detail(e),
-        }),
     }
 }

@@ -18,15 +18,17 @@ impl RunSize {
     pub fn rsu_slot(&self, index: usize) -> usize {
         self.vehicles + index
     }
-    /// The largest slot.
-    fn last_slot(&self) -> usize {
-        self.children().saturating_sub(1)
-    }
     fn children(&self) -> usize {
         self.vehicles + self.rsus
     }
     fn nodes(&self) -> usize {
-        self.children() + 1
+        // The children, the plant, and the plant's watch (`DoneWatch`).
+        self.children() + 2
+    }
+    /// The `done` event's id of the plant's own watch, past every child's slot: on
+    /// the semaphore barrier it wakes the plant's wait for done every poll period.
+    pub fn watch_slot(&self) -> usize {
+        self.children()
     }
     /// Queue depth of the plan service: a whole revision (one entry per car) may be
     /// sent in one tick, and a second before the first is drained.
@@ -169,39 +171,19 @@ fn pubsub_deep<T: Debug + ZeroCopySend + 'static, H: Debug + ZeroCopySend + 'sta
     }
 }
 
-fn event(
-    node: &IpcNode,
-    name: &str,
-    role: Role,
-    notifiers: usize,
-    listeners: usize,
-    nodes: usize,
-    max_event_id: usize,
-) -> Result<EventFactory<ipc::Service>, TransportError> {
-    let service_name = ServiceName::new(name).map_err(|e| TransportError::Service {
-        op: "naming",
-        service: name.into(),
-        detail: detail(e),
-    })?;
-    let builder = node.service_builder(&service_name).event();
-    match role {
-        Role::Creator => builder
-            .max_notifiers(notifiers)
-            .max_listeners(listeners)
-            .max_nodes(nodes)
-            .event_id_max_value(max_event_id.max(1))
-            .create()
-            .map_err(|e| TransportError::Service {
-                op: "creating",
-                service: name.into(),
-                detail: detail(e),
-            }),
-        Role::Opener => builder.open().map_err(|e| TransportError::Service {
-            op: "opening",
-            service: name.into(),
-            detail: detail(e),
-        }),
+/// Every child and the plant's watch notify `done`; the plant listens.
+fn done_limits(size: RunSize) -> EventLimits {
+    EventLimits {
+        notifiers: size.children() + 1,
+        listeners: 1,
+        nodes: size.nodes(),
+        max_event_id: size.watch_slot(),
     }
+}
+
+/// The `done` event alone, opened (the plant's watch).
+pub(crate) fn open_done(nodes: &RunNodes, size: RunSize) -> Result<BarrierEvent, TransportError> {
+    BarrierEvent::build(nodes, "done", Role::Opener, done_limits(size))
 }
 
 fn sensed_name(id: u32) -> String {
@@ -213,8 +195,8 @@ fn sensed_name(id: u32) -> String {
 pub struct RunServices {
     pub size: RunSize,
     pub tick: PubSubFactory<ipc::Service, Tick, ()>,
-    pub tick_event: EventFactory<ipc::Service>,
-    pub done_event: EventFactory<ipc::Service>,
+    pub tick_event: BarrierEvent,
+    pub done_event: BarrierEvent,
     pub bsm: Air<Bsm>,
     /// The BSMs of a tick relayed by the plant, one sample.
     pub air: PubSubFactory<ipc::Service, [AirBsm], ()>,
@@ -233,11 +215,12 @@ impl RunServices {
     /// Creator: all services. Opener: pass only the ids whose `sensed/<id>` the
     /// caller needs (a vehicle passes its own; the RSU none).
     pub fn build(
-        node: &IpcNode,
+        nodes: &RunNodes,
         role: Role,
         size: RunSize,
         vehicle_ids: &[u32],
     ) -> Result<Self, TransportError> {
+        let node = &nodes.ipc;
         let n = size.vehicles;
         let rsus = size.rsus.max(1);
         let sensed = vehicle_ids
@@ -247,16 +230,18 @@ impl RunServices {
         Ok(Self {
             size,
             tick: pubsub(node, "tick", role, 1, size.children(), size.nodes())?,
-            tick_event: event(node, "tick", role, 1, size.children(), size.nodes(), 1)?,
-            done_event: event(
-                node,
-                "done",
+            tick_event: BarrierEvent::build(
+                nodes,
+                "tick",
                 role,
-                size.children(),
-                1,
-                size.nodes(),
-                size.last_slot(),
+                EventLimits {
+                    notifiers: 1,
+                    listeners: size.children(),
+                    nodes: size.nodes(),
+                    max_event_id: 1,
+                },
             )?,
+            done_event: BarrierEvent::build(nodes, "done", role, done_limits(size))?,
             bsm: pubsub(node, "bsm", role, n.max(1), 1, size.nodes())?,
             air: slice_service(node, "air", role, 1, size.children(), size.nodes())?,
             spat: pubsub(node, "spat", role, rsus, size.children(), size.nodes())?,
@@ -335,12 +320,12 @@ impl RunServices {
         );
         need(
             "tick listeners",
-            self.tick_event.dynamic_config().number_of_listeners(),
+            self.tick_event.number_of_listeners(),
             kids,
         );
         need(
             "done notifiers",
-            self.done_event.dynamic_config().number_of_notifiers(),
+            self.done_event.number_of_notifiers(),
             kids,
         );
         need(

@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use shared::msg::{Bsm, TxMeta};
 use transport::alloc_count::{CountingAlloc, allocations, iceoryx2_publish_allocations};
-use transport::{Domain, RunServices, RunSize};
+use transport::{Domain, RunServices, RunSize, WakeKind};
 
 #[global_allocator]
 static ALLOC: CountingAlloc = CountingAlloc;
@@ -32,10 +32,17 @@ impl Drop for Cleanup {
 
 #[test]
 fn publishing_draining_notifying_and_waiting_allocate_nothing() {
-    let run_id = format!("t{}allocs", std::process::id());
+    for wake in WakeKind::ALL {
+        allocate_nothing_with(wake);
+    }
+}
+
+/// The barrier's wake-ups on `wake` (and the pub-sub calls, the same either way).
+fn allocate_nothing_with(wake: WakeKind) {
+    let run_id = format!("t{}allocs{wake}", std::process::id());
     let _cleanup = Cleanup(run_id.clone());
     let domain = Domain::new(&run_id).unwrap();
-    let node = domain.node("allocs").unwrap();
+    let node = domain.nodes("allocs", wake).unwrap();
     let size = RunSize {
         vehicles: 2,
         rsus: 1,
@@ -45,8 +52,9 @@ fn publishing_draining_notifying_and_waiting_allocate_nothing() {
     let bsm_sub = transport::subscriber(&s.bsm, "bsm").unwrap();
     let tick_pub = transport::publisher(&s.tick, "tick").unwrap();
     let tick_sub = transport::subscriber(&s.tick, "tick").unwrap();
-    let notifier = transport::notifier(&s.tick_event, "tick", 0).unwrap();
-    let listener = transport::listener(&s.tick_event, "tick").unwrap();
+    let notifier = s.tick_event.notifier("tick", 0).unwrap();
+    let listener = s.tick_event.listener("tick").unwrap();
+    assert_eq!(s.tick_event.kind(), wake);
     let tick = shared::msg::Tick::default();
     let meta = TxMeta {
         true_x_m: 1.0,
@@ -59,8 +67,10 @@ fn publishing_draining_notifying_and_waiting_allocate_nothing() {
         transport::drain_air(&bsm_sub, "bsm", |_, _| *seen += 1).unwrap();
         transport::send(&tick_pub, tick, "tick").unwrap();
         transport::drain(&tick_sub, "tick", |_| *seen += 1).unwrap();
-        transport::notify(&notifier, "tick").unwrap();
-        transport::wait(&listener, "tick", Duration::from_millis(10), |_| *seen += 1).unwrap();
+        notifier.notify("tick").unwrap();
+        listener
+            .wait("tick", Duration::from_millis(10), |_| *seen += 1)
+            .unwrap();
     };
     // Warm-up: first use of every port.
     for _ in 0..10 {
@@ -83,21 +93,20 @@ fn publishing_draining_notifying_and_waiting_allocate_nothing() {
             "drain",
             allocs_of(|| transport::drain(&tick_sub, "tick", |_| seen += 1).unwrap()),
         ),
-        (
-            "notify",
-            allocs_of(|| transport::notify(&notifier, "tick").unwrap()),
-        ),
+        ("notify", allocs_of(|| notifier.notify("tick").unwrap())),
         (
             "wait",
             allocs_of(|| {
-                transport::wait(&listener, "tick", Duration::from_millis(10), |_| seen += 1)
+                listener
+                    .wait("tick", Duration::from_millis(10), |_| seen += 1)
                     .unwrap();
             }),
         ),
         (
             "wait, nothing fired",
             allocs_of(|| {
-                transport::wait(&listener, "tick", Duration::from_millis(1), |_| seen += 1)
+                listener
+                    .wait("tick", Duration::from_millis(1), |_| seen += 1)
                     .unwrap();
             }),
         ),
@@ -110,5 +119,5 @@ fn publishing_draining_notifying_and_waiting_allocate_nothing() {
     let per_publish = (iceoryx2_publish_allocations() - publish) as f64 / 2.0;
     assert_eq!(per_publish, 1.0);
     let allocating: Vec<_> = each.iter().filter(|(_, n)| *n > 0).collect();
-    assert!(allocating.is_empty(), "{each:?}");
+    assert!(allocating.is_empty(), "{wake}: {each:?}");
 }
