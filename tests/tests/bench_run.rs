@@ -47,11 +47,12 @@ fn bench_measures_the_bare_barrier_and_the_full_emulator_side_by_side() {
             .position(|h| h.starts_with(name))
             .unwrap_or_else(|| panic!("no column {name}: {text}"))
     };
-    // The full emulator costs more than waking the processes alone, on the same
-    // (semaphore) barrier, which is the unit of the column.
+    // Every mode against the semaphore barrier, which is the column's unit. (Not
+    // asserted: that the full emulator costs more. One short repetition on a
+    // loaded machine may not show it; the benchmark's job is to measure it.)
     let ratio = |row: usize| -> f64 { rows[row][col("/ bare semaphore")].parse().unwrap() };
     assert_eq!(ratio(1), 1.0, "{text}");
-    assert!(ratio(2) > 1.0, "{text}");
+    assert!((0..4).all(|r| ratio(r) > 0.0), "{text}");
     // Both barriers compared in the run itself.
     let line = text
         .lines()
