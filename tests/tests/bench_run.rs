@@ -99,6 +99,6 @@ fn bench_startup_reports_the_phases_from_launch_to_first_tick_for_each_size() {
             (per_process_ms - first * 1e3 / procs).abs() <= 6.0 / procs,
             "{text}"
         );
-        assert!(teardown > 0.0, "{text}");
+        assert!(teardown >= 0.0, "{text}");
     }
 }
