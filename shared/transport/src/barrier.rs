@@ -324,8 +324,14 @@ impl DoneWatch {
                     Ok(n) => n,
                     Err(_) => return,
                 };
-                while !stopped.load(std::sync::atomic::Ordering::Relaxed) {
-                    std::thread::sleep(period);
+                // Parked rather than asleep: a drop unparks it, so a run's end does
+                // not wait out a period.
+                let until_stopped = || !stopped.load(std::sync::atomic::Ordering::Relaxed);
+                while until_stopped() {
+                    let parked = Instant::now();
+                    while until_stopped() && parked.elapsed() < period {
+                        std::thread::park_timeout(period.saturating_sub(parked.elapsed()));
+                    }
                     let _ = notifier.notify("done");
                 }
                 drop((notifier, done, nodes));
@@ -345,6 +351,7 @@ impl Drop for DoneWatch {
     fn drop(&mut self) {
         self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
         if let Some(t) = self.thread.take() {
+            t.thread().unpark();
             let _ = t.join();
         }
     }
