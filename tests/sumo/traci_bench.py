@@ -26,6 +26,7 @@ could not be run.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import statistics
@@ -105,7 +106,9 @@ def traci_loop(bins: Path, sdir: Path, steps: int) -> dict:
     except ImportError as e:
         raise cc.Failure(f"traci not found under {tools}: {e}")
     t0 = time.perf_counter()
-    traci.start(sumo_args(bins, sdir, steps * STEP_S + 1.0))
+    # traci prints its connection retries on stdout, which holds the table.
+    with contextlib.redirect_stdout(sys.stderr):
+        traci.start(sumo_args(bins, sdir, steps * STEP_S + 1.0))
     t_loop = time.perf_counter()
     commands = 0
     for _ in range(steps):

@@ -128,11 +128,10 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     let opts = RunOptions { fleet, ..opts };
     remove_stale_runs();
     // Signals: the first SIGINT/SIGTERM asks for a clean stop.
-    let signal = Arc::new(AtomicUsize::new(0));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register_usize(sig, Arc::clone(&signal), sig as usize)
-            .context("installing the signal handler")?;
-    }
+    let signal = match &opts.stop_signal {
+        Some(s) => Arc::clone(s),
+        None => stop_signal()?,
+    };
     transport::raise_nofile_limit();
     let d = make_domain(&opts)?;
     let _cleanup = DomainGuard(d.run_id.clone());
@@ -219,6 +218,16 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         teardown_s: 0.0,
     };
     run_loop(&opts, &d.run_id, lockstep, phases)
+}
+
+/// A flag that holds the number of the first SIGINT or SIGTERM received from now on.
+pub fn stop_signal() -> Result<Arc<AtomicUsize>> {
+    let signal = Arc::new(AtomicUsize::new(0));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register_usize(sig, Arc::clone(&signal), sig as usize)
+            .context("installing the signal handler")?;
+    }
+    Ok(signal)
 }
 
 /// What dead launchers left in `/dev/shm`: removed, and said so.

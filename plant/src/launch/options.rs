@@ -271,6 +271,10 @@ pub struct RunOptions {
     pub bare: bool,
     /// The lockstep barrier's event mechanism (`plant bench` measures both).
     pub wake: transport::WakeKind,
+    /// Where SIGINT and SIGTERM are seen (the signal's number once one came). None:
+    /// the run registers its own; a sweep gives all its runs one, registered before
+    /// the first, so that a signal during a run's start-up is not missed.
+    pub stop_signal: Option<std::sync::Arc<std::sync::atomic::AtomicUsize>>,
     /// Keep the wall time of every tick in `RunResult::tick_wall_s` (benchmarks; 8
     /// bytes a tick, so off for ordinary runs, whose memory must stay flat).
     pub time_ticks: bool,
@@ -303,6 +307,7 @@ impl RunOptions {
             record: true,
             bare: false,
             wake: transport::WakeKind::default(),
+            stop_signal: None,
             time_ticks: false,
         }
     }

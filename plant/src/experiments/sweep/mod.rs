@@ -249,12 +249,18 @@ pub fn sweep(opts: &SweepOptions) -> Result<Vec<Outcome>> {
     }
     let queue = Mutex::new(to_run.into_iter());
     let results = Mutex::new(results);
+    // One flag for every run, registered before the first: a signal that comes while
+    // a run is starting stops it too, and no worker starts another.
+    let signal = crate::launch::stop_signal()?;
     std::thread::scope(|scope| {
         for _ in 0..opts.workers.max(1) {
             scope.spawn(|| {
                 while let Some(job) = queue.lock().ok().and_then(|mut q| q.next()) {
+                    if signal.load(std::sync::atomic::Ordering::Relaxed) != 0 {
+                        break;
+                    }
                     let index = job.index;
-                    let outcome = run_job(opts, job);
+                    let outcome = run_job(opts, job, &signal);
                     let stop = matches!(&outcome, Err(e) if e.is::<Stopped>());
                     if let Ok(mut r) = results.lock() {
                         r[index] = Some(outcome);
@@ -275,9 +281,16 @@ pub fn sweep(opts: &SweepOptions) -> Result<Vec<Outcome>> {
     let results = results
         .into_inner()
         .map_err(|_| anyhow!("a sweep worker panicked"))?;
+    // A run not started because of a signal is stopped by it, as a run it reached is.
+    let sig = signal.load(std::sync::atomic::Ordering::Relaxed) as i32;
     results
         .into_iter()
-        .map(|r| r.unwrap_or_else(|| Err(anyhow!("run not done (stopped)"))))
+        .map(|r| {
+            r.unwrap_or_else(|| match sig {
+                0 => Err(anyhow!("run not done (stopped)")),
+                sig => Err(Stopped::Signalled(sig).into()),
+            })
+        })
         .collect()
 }
 
@@ -308,7 +321,11 @@ fn job_recording(opts: &SweepOptions, job: &Job) -> PathBuf {
     opts.out_dir.join(recording_name(&opts.scenario.stem, job))
 }
 
-fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
+fn run_job(
+    opts: &SweepOptions,
+    job: Job,
+    signal: &std::sync::Arc<std::sync::atomic::AtomicUsize>,
+) -> Result<Outcome> {
     let (fleet, faults) = job_inputs(opts, &job)?;
     let d_safe_m = run_fleet_d_safe_m(&fleet);
     let out = job_recording(opts, &job);
@@ -327,6 +344,7 @@ fn run_job(opts: &SweepOptions, job: Job) -> Result<Outcome> {
     );
     run.seed = job.seed;
     run.step_s = opts.step_s;
+    run.stop_signal = Some(std::sync::Arc::clone(signal));
     opts.limits.apply(&mut run);
     let r = crate::launch::run(run)
         .with_context(|| format!("run {} ({})", job.index, settings.join(" ")))?;
