@@ -47,7 +47,7 @@ struct Args {
     #[arg(long)]
     bare: bool,
     /// The lockstep barrier's event mechanism, as the plant chose it.
-    #[arg(long, default_value_t = WakeKind::Semaphore)]
+    #[arg(long, default_value_t = WakeKind::Socket)]
     wake: WakeKind,
     /// `coop`: plan clusters from the BSMs heard; `ego`: signal only.
     #[arg(long, default_value_t = Policy::Ego)]

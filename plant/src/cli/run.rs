@@ -44,10 +44,11 @@ pub struct RunArgs {
     /// finished), or go on with the dead car braked to a stop and its radio silent.
     #[arg(long, value_enum, default_value_t = OnNodeFailure::Abort)]
     pub on_node_failure: OnNodeFailure,
-    /// How the lockstep wakes every process each tick: `semaphore` (a process-shared
-    /// semaphore in shared memory) or `socket` (iceoryx2's default event). The
+    /// How the lockstep wakes every process each tick: `socket` (iceoryx2's default
+    /// event) or `semaphore` (a process-shared semaphore in shared memory, faster;
+    /// experimental: a car entering a running corridor once hung on it). The
     /// recording is the same either way.
-    #[arg(long, default_value_t = transport::WakeKind::Semaphore)]
+    #[arg(long, default_value_t = transport::WakeKind::Socket)]
     pub wake: transport::WakeKind,
 }
 

@@ -127,6 +127,9 @@ fn one(fleet: &Fleet, mode: Mode, opts: &BenchOptions, dir: &Path) -> Result<Sam
     o.fleet_source = format!("bench: {} cars", fleet.cars.len());
     o.duration_s = Some(sim_s);
     o.record = mode == Mode::Full;
+    // The full runs on the semaphore, the unit of the table's last column (their
+    // fleets have no car entering mid-run, where the semaphore once hung: WakeKind).
+    o.wake = WakeKind::Semaphore;
     if let Mode::Bare(wake) = mode {
         o.bare = true;
         o.wake = wake;

@@ -69,10 +69,13 @@ impl iceoryx2::service::internal::ServiceInternal<Semaphore> for Semaphore {}
 /// Which event mechanism wakes the lockstep barrier.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum WakeKind {
-    /// iceoryx2's default: a Unix datagram socket per listener.
+    /// iceoryx2's default: a Unix datagram socket per listener. The run's default
+    /// too: on the semaphore a car entering a running corridor once never heard its
+    /// tick (a 10 s hang, then `node_failed`, in 1 of 21 arterial runs), which is not
+    /// understood yet.
+    #[default]
     Socket,
     /// A process-shared semaphore per listener, in shared memory ([`Semaphore`]).
-    #[default]
     Semaphore,
 }
 
