@@ -7,6 +7,7 @@
 use std::fmt::Write as _;
 
 use anyhow::{Context, Result};
+use shared::fleet::Fleet;
 use shared::policy::Policy;
 
 use crate::experiments::bench::fleet_of;
@@ -15,10 +16,10 @@ use crate::launch::{Phases, RunOptions, run};
 /// Sim time of each run: enough ticks for every process to answer a few.
 const SIM_S: f64 = 0.1;
 
-/// One run of `cars` cars: its phases.
-fn one(cars: usize, dir: &std::path::Path) -> Result<Phases> {
-    let fleet = fleet_of(cars)?;
-    let mut o = RunOptions::new(fleet, Policy::Coop, dir.join("startup.mcap"));
+/// One run of `fleet`: its phases.
+fn one(fleet: &Fleet, dir: &std::path::Path) -> Result<Phases> {
+    let cars = fleet.cars.len();
+    let mut o = RunOptions::new(fleet.clone(), Policy::Coop, dir.join("startup.mcap"));
     o.fleet_source = format!("bench: {cars} cars");
     o.duration_s = Some(SIM_S);
     o.record = false;
@@ -36,11 +37,15 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// interleaved); the report as a Markdown table of medians.
 pub fn bench(cars: &[usize], reps: usize, mut progress: impl FnMut(&str)) -> Result<String> {
     let dir = tempfile::tempdir().context("making a temporary folder")?;
+    let fleets = cars
+        .iter()
+        .map(|&n| fleet_of(n))
+        .collect::<Result<Vec<_>>>()?;
     let mut runs: Vec<Vec<Phases>> = vec![Vec::new(); cars.len()];
     for rep in 0..reps {
-        for (i, &n) in cars.iter().enumerate() {
+        for (i, (&n, fleet)) in cars.iter().zip(&fleets).enumerate() {
             progress(&format!("start-up, {n} cars ({}/{reps})", rep + 1));
-            runs[i].push(one(n, dir.path()).with_context(|| format!("{n} cars"))?);
+            runs[i].push(one(fleet, dir.path()).with_context(|| format!("{n} cars"))?);
         }
     }
     let mut report = String::new();
@@ -54,10 +59,10 @@ pub fn bench(cars: &[usize], reps: usize, mut progress: impl FnMut(&str)) -> Res
         "| cars | processes | services made (s) | processes started (s) | first tick (s) | per process to first tick (ms) | teardown (s) |"
     );
     let _ = writeln!(report, "|---|---|---|---|---|---|---|");
-    for (&n, r) in cars.iter().zip(&runs) {
+    for ((&n, r), fleet) in cars.iter().zip(&runs).zip(&fleets) {
         let col = |f: fn(&Phases) -> f64| median(r.iter().map(f).collect());
         let first = col(|p| p.first_tick_s);
-        let processes = n + 1 + fleet_of(n)?.intersections.len();
+        let processes = n + 1 + fleet.intersections.len();
         let _ = writeln!(
             report,
             "| {n} | {processes} | {:.2} | {:.2} | {first:.2} | {:.2} | {:.2} |",

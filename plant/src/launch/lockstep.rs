@@ -396,7 +396,7 @@ impl Lockstep {
             // Ids past the slots are the plant's watch (`transport::DoneWatch`): a
             // poll period went by.
             let mut from_children = 0;
-            self.ports.done.wait_for_done("done", DONE_POLL, |id| {
+            self.ports.done.wait_woken("done", DONE_POLL, |id| {
                 if id < slots {
                     from_children += 1;
                     if !answered[id] {
@@ -640,14 +640,17 @@ impl Lockstep {
         self.buf.events.clear();
         self.mode_changes(k);
         self.world.step(k, &self.buf.cmds, &mut self.buf.events);
-        let until = k + self.exit_grace_ticks() + 2 * self.bsm_period + 2;
+        let mut any_left = false;
         for s in &mut self.slots {
             if s.trip == Trip::Leaving {
                 s.trip = Trip::Left { at_k: k };
-                // From the tick the car leaves its process may exit (and be reaped
-                // by the wait, `newly_dead`); by `reap_left` it has, at a known tick.
-                self.excused_until_k = self.excused_until_k.max(until);
+                any_left = true;
             }
+        }
+        if any_left {
+            // From the tick the car leaves its process may exit (and be reaped by the
+            // wait, `newly_dead`); by `reap_left` it has, at a known tick.
+            self.excuse_until(k + self.exit_grace_ticks() + 2 * self.bsm_period + 2);
         }
         for e in &self.buf.events {
             self.recorder.record(k, Record::Event(e.clone()));

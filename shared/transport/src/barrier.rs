@@ -11,7 +11,7 @@
 //! clock has no `sem_timedwait`: an adaptive loop of yields and sleeps), which burns
 //! the cores the other processes need and wakes late; only a wait without a timeout
 //! blocks in the kernel. So nothing waits on a semaphore with a timeout: a child waits
-//! for its tick without one (`WakeListener::wait_for_tick`: it dies with the plant by
+//! for its tick without one (`WakeListener::wait_woken`: it dies with the plant by
 //! `PR_SET_PDEATHSIG`, so it need not poll for it), and the plant's wait for `done`,
 //! which must look for dead children and signals every poll period, is woken by a
 //! watch of its own ([`DoneWatch`], a thread that notifies `done` with an id past
@@ -35,6 +35,7 @@ use iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator;
 use iceoryx2_cal::*;
 
 use super::*;
+use crate::services::{service_failed, service_name};
 
 /// `ipc::Service` with a process-shared semaphore as its event mechanism.
 #[derive(Debug, Clone)]
@@ -243,10 +244,12 @@ pub enum WakeListener {
 }
 
 impl WakeListener {
-    /// A child's wait for its tick: on a semaphore without a timeout (blocking in the
-    /// kernel, see the module doc), on a socket up to `poll` (the caller then looks
-    /// whether its plant is still alive). Calls `f` with each fired event id.
-    pub fn wait_for_tick(
+    /// The lockstep's wait to be woken: on a semaphore without a timeout (blocking in
+    /// the kernel, see the module doc), on a socket up to `poll`. A child waits so for
+    /// its tick (then looks whether its plant is still alive); the plant for `done`
+    /// (on a semaphore woken at least every poll period by its [`DoneWatch`], whose
+    /// id `f` sees too). Calls `f` with each fired event id.
+    pub fn wait_woken(
         &self,
         service: &str,
         poll: Duration,
@@ -258,18 +261,6 @@ impl WakeListener {
                 wait_result(l.blocking_wait(|a| f(a.id.as_value())), service)
             }
         }
-    }
-
-    /// The plant's wait for `done`: on a socket up to `poll`; on a semaphore without a
-    /// timeout, woken at least every poll period by the plant's [`DoneWatch`] (whose
-    /// id `f` sees too). Calls `f` with each fired event id.
-    pub fn wait_for_done(
-        &self,
-        service: &str,
-        poll: Duration,
-        f: impl FnMut(usize),
-    ) -> Result<u64, TransportError> {
-        self.wait_for_tick(service, poll, f)
     }
 
     /// Wait up to `timeout` for notifications; calls `f` with each fired event id and
@@ -380,12 +371,7 @@ fn event<S: iceoryx2::service::Service>(
     role: Role,
     l: &EventLimits,
 ) -> Result<EventFactory<S>, TransportError> {
-    let service_name = ServiceName::new(name).map_err(|e| TransportError::Service {
-        op: "naming",
-        service: name.into(),
-        detail: detail(e),
-    })?;
-    let builder = node.service_builder(&service_name).event();
+    let builder = node.service_builder(&service_name(name)?).event();
     match role {
         Role::Creator => builder
             .max_notifiers(l.notifiers)
@@ -393,16 +379,8 @@ fn event<S: iceoryx2::service::Service>(
             .max_nodes(l.nodes)
             .event_id_max_value(l.max_event_id.max(1))
             .create()
-            .map_err(|e| TransportError::Service {
-                op: "creating",
-                service: name.into(),
-                detail: detail(e),
-            }),
-        Role::Opener => builder.open().map_err(|e| TransportError::Service {
-            op: "opening",
-            service: name.into(),
-            detail: detail(e),
-        }),
+            .map_err(service_failed("creating", name)),
+        Role::Opener => builder.open().map_err(service_failed("opening", name)),
     }
 }
 
@@ -460,7 +438,7 @@ mod tests {
         tick.notify("tick").unwrap();
         let mut woken = Vec::new();
         tick_listener
-            .wait_for_tick("tick", Duration::from_secs(5), |id| woken.push(id))
+            .wait_woken("tick", Duration::from_secs(5), |id| woken.push(id))
             .unwrap();
         done.notify("done").unwrap();
         let mut answered = Vec::new();
@@ -481,7 +459,7 @@ mod tests {
         let mut ids = Vec::new();
         while ids.len() < 3 {
             done_listener
-                .wait_for_done("done", Duration::from_millis(5), |id| ids.push(id))
+                .wait_woken("done", Duration::from_millis(5), |id| ids.push(id))
                 .unwrap();
         }
         assert!(ids.iter().all(|&id| id == size.watch_slot()), "{ids:?}");

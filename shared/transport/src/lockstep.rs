@@ -86,8 +86,7 @@ impl Lockstep {
             if std::os::unix::process::parent_id() != self.parent_pid {
                 return Ok(TickWait::Orphaned);
             }
-            self.tick_listener
-                .wait_for_tick("tick", PARENT_POLL, |_| {})?;
+            self.tick_listener.wait_woken("tick", PARENT_POLL, |_| {})?;
         }
     }
 

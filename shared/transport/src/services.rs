@@ -88,14 +88,8 @@ fn slice_service<T: Debug + ZeroCopySend + 'static>(
     subscribers: usize,
     nodes: usize,
 ) -> Result<PubSubFactory<ipc::Service, [T], ()>, TransportError> {
-    let err = |op: &'static str, e: String| TransportError::Service {
-        op,
-        service: name.into(),
-        detail: e,
-    };
-    let service_name = ServiceName::new(name).map_err(|e| err("naming", detail(e)))?;
     let builder = node
-        .service_builder(&service_name)
+        .service_builder(&service_name(name)?)
         .publish_subscribe::<[T]>();
     match role {
         Role::Creator => builder
@@ -107,8 +101,8 @@ fn slice_service<T: Debug + ZeroCopySend + 'static>(
             .history_size(0)
             .enable_safe_overflow(true)
             .create()
-            .map_err(|e| err("creating", detail(e))),
-        Role::Opener => builder.open().map_err(|e| err("opening", detail(e))),
+            .map_err(service_failed("creating", name)),
+        Role::Opener => builder.open().map_err(service_failed("opening", name)),
     }
 }
 
@@ -139,13 +133,8 @@ fn pubsub_deep<T: Debug + ZeroCopySend + 'static, H: Debug + ZeroCopySend + 'sta
     nodes: usize,
     depth: usize,
 ) -> Result<PubSubFactory<ipc::Service, T, H>, TransportError> {
-    let service_name = ServiceName::new(name).map_err(|e| TransportError::Service {
-        op: "naming",
-        service: name.into(),
-        detail: detail(e),
-    })?;
     let builder = node
-        .service_builder(&service_name)
+        .service_builder(&service_name(name)?)
         .publish_subscribe::<T>()
         .user_header::<H>();
     match role {
@@ -158,16 +147,26 @@ fn pubsub_deep<T: Debug + ZeroCopySend + 'static, H: Debug + ZeroCopySend + 'sta
             .history_size(0)
             .enable_safe_overflow(true)
             .create()
-            .map_err(|e| TransportError::Service {
-                op: "creating",
-                service: name.into(),
-                detail: detail(e),
-            }),
-        Role::Opener => builder.open().map_err(|e| TransportError::Service {
-            op: "opening",
-            service: name.into(),
-            detail: detail(e),
-        }),
+            .map_err(service_failed("creating", name)),
+        Role::Opener => builder.open().map_err(service_failed("opening", name)),
+    }
+}
+
+/// The iceoryx2 name of service `name`, or the error naming it.
+pub(crate) fn service_name(name: &str) -> Result<ServiceName, TransportError> {
+    ServiceName::new(name).map_err(service_failed("naming", name))
+}
+
+/// Turns iceoryx2's error of `op` (creating, opening, naming) on service `name` into
+/// ours.
+pub(crate) fn service_failed<'a, E: Debug>(
+    op: &'static str,
+    name: &'a str,
+) -> impl FnOnce(E) -> TransportError + 'a {
+    move |e| TransportError::Service {
+        op,
+        service: name.into(),
+        detail: detail(e),
     }
 }
 

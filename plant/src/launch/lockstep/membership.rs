@@ -105,7 +105,7 @@ impl Lockstep {
 
     /// Excuse the allocations of every tick up to `k` (an event's work), keeping any
     /// longer window already excused.
-    fn excuse_until(&mut self, k: u64) {
+    pub(super) fn excuse_until(&mut self, k: u64) {
         self.excused_until_k = self.excused_until_k.max(k);
     }
 
