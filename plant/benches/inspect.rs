@@ -44,6 +44,8 @@ fn write_recording(path: &Path, target_bytes: u64) -> (u64, f64) {
             faults_toml: String::new(),
             faults_source: "ideal channel".into(),
             car_ids: ids.clone(),
+            // What the inspector reads; the scene topics it only skips.
+            scene: None,
         },
     )
     .expect("recorder");

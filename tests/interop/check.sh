@@ -13,7 +13,12 @@
 # 4. reads each recording with read_mcap.py (Python `mcap`, every message validated
 #    against its JSON Schema) and read_mcap.mjs (TypeScript `@mcap/core`, indexed and
 #    streamed), each checking the summary statistics,
-# 5. prints one line per step and exits 1 if any reader failed on any recording,
+# 5. checks each recording's scene topics with check_scene.py: the schemas embedded
+#    are the official ones of npm @foxglove/schemas (foxglove_schemas.mjs writes
+#    them out), every scene message validates against them, and the scene agrees
+#    with the recorded sensed states (and, without faults, with the SPaT), and
+#    the paths of recordings/foxglove-layout.json are in the paper recording,
+# 6. prints one line per step and exits 1 if any check failed on any recording,
 #    2 if something could not be set up or run.
 #
 # Environment: INTEROP_VENV (the virtualenv), PLANT (default target/release/plant),
@@ -95,19 +100,25 @@ else
     trap 'exit 143' TERM
 fi
 
+FOXGLOVE_SCHEMAS=$WORK/foxglove-schemas
+(cd "$HERE" && node foxglove_schemas.mjs "$FOXGLOVE_SCHEMAS") ||
+    die "cannot write the published Foxglove schemas from @foxglove/schemas"
+
 py_args=()
 [[ ${INTEROP_ALLOW_NAN_NULL:-0} == 1 ]] && py_args+=(--allow-nan-null)
 
 status=0
-# name | plant run arguments
+# name | plant run arguments | check_scene.py arguments
 runs=(
-    "paper|"
-    "paper-ego|--policy ego"
-    "paper-urban|--faults fleets/faults/urban.toml"
+    "paper||--spat-agrees --layout recordings/foxglove-layout.json"
+    "paper-ego|--policy ego|--spat-agrees"
+    "paper-urban|--faults fleets/faults/urban.toml|"
 )
 for entry in "${runs[@]}"; do
     name=${entry%%|*}
-    read -r -a args <<<"${entry#*|}"
+    rest=${entry#*|}
+    read -r -a args <<<"${rest%%|*}"
+    read -r -a scene_args <<<"${rest#*|}"
     mcap=$WORK/$name.mcap
     log=$WORK/$name.log
     rm -f "$mcap" "$mcap.run.json" "$log"
@@ -132,10 +143,17 @@ for entry in "${runs[@]}"; do
     (cd "$HERE" && node read_mcap.mjs "$mcap") || rc=$?
     echo "interop: $name: typescript reader exit $rc ($((SECONDS - t0)) s)"
     ((rc == 0)) || status=1
+
+    # 5. The scene topics against Foxglove's published schemas.
+    t0=$SECONDS
+    rc=0
+    (cd "$ROOT" && "$PY" "$HERE/check_scene.py" ${scene_args[@]+"${scene_args[@]}"} "$FOXGLOVE_SCHEMAS" "$mcap") || rc=$?
+    echo "interop: $name: scene check exit $rc ($((SECONDS - t0)) s)"
+    ((rc == 0)) || status=1
 done
 
 if ((status == 0)); then
-    echo "interop: OK, ${#runs[@]} recordings read by both readers ($((SECONDS - START)) s)"
+    echo "interop: OK, ${#runs[@]} recordings read by both readers, their scenes valid ($((SECONDS - START)) s)"
 else
     echo "interop: FAILED: a reader failed (see above) ($((SECONDS - START)) s)" >&2
 fi

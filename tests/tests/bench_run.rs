@@ -9,7 +9,7 @@ use integration::*;
 #[test]
 fn bench_measures_the_bare_barrier_and_the_full_emulator_side_by_side() {
     let mut c = plant();
-    c.args(["bench", "--cars", "16", "--reps", "1", "--sim-s", "2"]);
+    c.args(["bench", "--cars", "16", "--reps", "1", "--sim-s", "10"]);
     let o = run_with_timeout(c, Duration::from_secs(120));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = String::from_utf8(o.stdout).unwrap();
@@ -18,7 +18,7 @@ fn bench_measures_the_bare_barrier_and_the_full_emulator_side_by_side() {
         .filter(|l| l.starts_with("| 16 |"))
         .map(|l| l.split('|').map(str::trim).collect())
         .collect();
-    assert_eq!(rows.len(), 4, "{text}");
+    assert_eq!(rows.len(), 5, "{text}");
     let modes: Vec<&str> = rows.iter().map(|r| r[3]).collect();
     assert_eq!(
         modes,
@@ -26,6 +26,7 @@ fn bench_measures_the_bare_barrier_and_the_full_emulator_side_by_side() {
             "bare barrier, socket",
             "bare barrier, semaphore",
             "full, recording on",
+            "full, recording on, scene off",
             "full, recording off"
         ]
     );
@@ -52,7 +53,7 @@ fn bench_measures_the_bare_barrier_and_the_full_emulator_side_by_side() {
     // loaded machine may not show it; the benchmark's job is to measure it.)
     let ratio = |row: usize| -> f64 { rows[row][col("/ bare semaphore")].parse().unwrap() };
     assert_eq!(ratio(1), 1.0, "{text}");
-    assert!((0..4).all(|r| ratio(r) > 0.0), "{text}");
+    assert!((0..5).all(|r| ratio(r) > 0.0), "{text}");
     // Both barriers compared in the run itself.
     let line = text
         .lines()
@@ -65,6 +66,14 @@ fn bench_measures_the_bare_barrier_and_the_full_emulator_side_by_side() {
     let (queued, rest) = lag.split_once(" of ").unwrap_or_else(|| panic!("{lag}"));
     let bound: usize = rest.split(',').next().unwrap().trim().parse().unwrap();
     assert!(queued.parse::<usize>().unwrap() <= bound, "{lag}");
+    // The scene topics' cost in size, measured: the same sim time without them is a
+    // smaller recording, by at most the 10 % the Foxglove issue allows.
+    let kb = |row: usize| -> f64 { rows[row][col("recording")].parse().unwrap() };
+    let (with, without) = (kb(2), kb(3));
+    assert!(
+        with > without && with <= without * 1.10,
+        "{with} / {without} kB/s: {text}"
+    );
 }
 
 /// `plant bench --startup`: the launcher's phases for each fleet size, in order

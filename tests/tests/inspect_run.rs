@@ -606,3 +606,107 @@ fn plot_takes_a_window_lanes_a_size_and_no_labels() {
         assert!(!dir.path().join(format!("{stem}.svg")).exists());
     }
 }
+
+/// The newest message on `topic` at or before `at_ns`, decoded.
+fn newest_on(file: &Path, topic: &str, at_ns: u64) -> Value {
+    let bytes = std::fs::read(file).unwrap();
+    let mut newest = None;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic == topic && m.log_time <= at_ns {
+            newest = Some(serde_json::from_slice(&m.data).unwrap());
+        }
+    }
+    newest.unwrap_or_else(|| panic!("no {topic} at or before {at_ns} ns"))
+}
+
+/// `inspect scene` draws the recording's own `/scene/cars` cubes: the pixel at each
+/// car's centre has its cube's colour, at an equal scale on both axes. A recording
+/// made with `--no-scene` has no scene topics, and `inspect scene` on it is exit 2
+/// with nothing written.
+#[test]
+fn scene_draws_each_car_where_and_as_its_scene_update_says() {
+    let (coop, _) = recordings();
+    let dir = tempfile::tempdir().unwrap();
+    let png_path = dir.path().join("scene.png");
+    let (from_m, to_m, (w, h)) = (-160.0, 40.0, (1600u32, 400u32));
+    let mut c = plant();
+    c.args(["inspect", "scene"])
+        .arg(coop)
+        .args([
+            "--at", "20", "--from", "-160", "--to", "40", "--size", "1600x400", "--out",
+        ])
+        .arg(&png_path);
+    ok_stdout(&run_with_timeout(c, LIMIT), "scene");
+
+    let decoder = png::Decoder::new(std::fs::File::open(&png_path).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut pixels = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut pixels).unwrap();
+    assert_eq!((info.width, info.height), (w, h));
+    let channels = info.line_size / w as usize;
+
+    let at_ns = 20_000_000_000;
+    let road = newest_on(coop, "/scene/road", at_ns);
+    let road_y = road["entities"][0]["cubes"][0]["pose"]["position"]["y"]
+        .as_f64()
+        .unwrap();
+    let cars = newest_on(coop, "/scene/cars", at_ns);
+    let px_per_m = f64::from(w) / (to_m - from_m);
+    let top_m = road_y + f64::from(h) / px_per_m / 2.0;
+    let mut seen = 0;
+    for e in cars["entities"].as_array().unwrap() {
+        let cube = &e["cubes"][0];
+        let x = cube["pose"]["position"]["x"].as_f64().unwrap();
+        let y = cube["pose"]["position"]["y"].as_f64().unwrap();
+        if !(from_m + 5.0..to_m - 5.0).contains(&x) {
+            continue;
+        }
+        let (px, py) = (
+            ((x - from_m) * px_per_m).round() as usize,
+            ((top_m - y) * px_per_m).round() as usize,
+        );
+        let at = py * info.line_size + px * channels;
+        let got = &pixels[at..at + 3];
+        let want: Vec<u8> = ["r", "g", "b"]
+            .iter()
+            .map(|k| (cube["color"][k].as_f64().unwrap() * 255.0).round() as u8)
+            .collect();
+        assert_eq!(got, &want[..], "{}: pixel ({px}, {py})", e["id"]);
+        seen += 1;
+    }
+    assert!(seen >= 8, "only {seen} cars in the window at 20 s");
+
+    let bare = dir.path().join("bare.mcap");
+    let mut c = plant();
+    c.args(["run", "--quiet", "--no-scene", "--duration", "2", "--out"])
+        .arg(&bare);
+    ok_stdout(&run_with_timeout(c, LIMIT), "run --no-scene");
+    let bytes = std::fs::read(&bare).unwrap();
+    let topics: Vec<String> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap().channel.topic.clone())
+        .collect();
+    assert!(!topics.is_empty());
+    assert!(
+        topics
+            .iter()
+            .all(|t| !t.starts_with("/scene") && t != "/tf"),
+        "--no-scene recorded scene topics"
+    );
+    let refused = dir.path().join("refused.png");
+    let mut c = plant();
+    c.args(["inspect", "scene"])
+        .arg(&bare)
+        .args(["--at", "1", "--out"])
+        .arg(&refused);
+    let o = run_with_timeout(c, LIMIT);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no scene topics"));
+    assert!(!refused.exists());
+}

@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use clap::Subcommand;
+use plant::figures::scene::SceneView;
 use plant::figures::time_distance::PlotOptions;
 use plant::inspect::{compare, dump, export, metrics, summary, trajectory};
 use plant::launch::BadArgument;
@@ -105,6 +106,30 @@ pub enum Inspect {
         #[arg(long, value_name = "WxH", value_parser = parse_size)]
         size: Option<(u32, u32)>,
     },
+    /// The scene topics at one moment drawn from above as a PNG: the road, the
+    /// signals and every car as the recording's foxglove.SceneUpdate messages have
+    /// them (what Foxglove's 3D panel shows).
+    Scene {
+        file: PathBuf,
+        /// Sim time, s: the newest scene at or before it.
+        #[arg(long, value_name = "S")]
+        at: f64,
+        /// PNG to write (default: the recording's path with `-scene-<S>s.png`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Replace the PNG if it exists.
+        #[arg(long)]
+        force: bool,
+        /// Start of the road window, m on the road axis (default: the whole road).
+        #[arg(long, value_name = "M", allow_negative_numbers = true)]
+        from: Option<f64>,
+        /// End of the road window, m on the road axis.
+        #[arg(long, value_name = "M", allow_negative_numbers = true)]
+        to: Option<f64>,
+        /// Image size in pixels, WIDTHxHEIGHT (default 1600x400).
+        #[arg(long, value_name = "WxH", value_parser = parse_size)]
+        size: Option<(u32, u32)>,
+    },
 }
 
 /// `--size 1600x1000`.
@@ -124,6 +149,25 @@ fn parse_size(text: &str) -> Result<(u32, u32), String> {
 
 pub fn inspect(what: Inspect) -> Result<()> {
     match what {
+        Inspect::Scene {
+            file,
+            at,
+            out,
+            force,
+            from,
+            to,
+            size,
+        } => scene(
+            existing(&file)?,
+            out,
+            force,
+            &SceneView {
+                at_s: at,
+                from_m: from,
+                to_m: to,
+                size,
+            },
+        ),
         Inspect::Summary { file, json } => summarize(existing(&file)?, json),
         Inspect::Dump {
             file,
@@ -300,5 +344,31 @@ fn plot(file: &Path, out: Option<PathBuf>, force: bool, options: &PlotOptions) -
             }
         })?;
     println!("{}\n{}", png.display(), svg.display());
+    Ok(())
+}
+
+fn scene(file: &Path, out: Option<PathBuf>, force: bool, view: &SceneView) -> Result<()> {
+    if !(view.at_s.is_finite() && view.at_s >= 0.0) {
+        return Err(BadArgument(format!("--at {}: must be a sim time >= 0 s", view.at_s)).into());
+    }
+    match (view.from_m, view.to_m) {
+        (Some(a), Some(b)) if !(a.is_finite() && b.is_finite() && a < b) => {
+            return Err(BadArgument(format!("--from {a} must be before --to {b}")).into());
+        }
+        (Some(a), None) | (None, Some(a)) if !a.is_finite() => {
+            return Err(BadArgument(format!("{a}: not a position on the road")).into());
+        }
+        (Some(_), None) | (None, Some(_)) => {
+            return Err(BadArgument("--from and --to go together".into()).into());
+        }
+        _ => {}
+    }
+    let out = out.unwrap_or_else(|| {
+        let stem = file.with_extension("");
+        PathBuf::from(format!("{}-scene-{}s.png", stem.display(), view.at_s))
+    });
+    plant::launch::check_fresh(std::slice::from_ref(&out), force)?;
+    let png = plant::figures::scene::draw_scene(file, &out, view)?;
+    println!("{}", png.display());
     Ok(())
 }

@@ -50,6 +50,10 @@ pub struct RunArgs {
     /// recording is the same either way.
     #[arg(long, default_value_t = transport::WakeKind::Socket)]
     pub wake: transport::WakeKind,
+    /// Leave out the scene topics (`/scene/*`, `/tf`, `/channel/delivery`: the run
+    /// as Foxglove's 3D panel shows it). The other topics are the same either way.
+    #[arg(long)]
+    pub no_scene: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -72,6 +76,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     let mut opts = RunOptions::of_scenario(&scenario, a.policy, out);
     opts.seed = a.seed;
     opts.wake = a.wake;
+    opts.scene = !a.no_scene;
     opts.step_s = a.step;
     opts.duration_s = a.duration;
     limits.apply(&mut opts);

@@ -38,15 +38,18 @@ enum Mode {
     /// The bare barrier on the given event mechanism.
     Bare(WakeKind),
     Full,
+    /// Recording on without the scene topics (`plant run --no-scene`).
+    FullNoScene,
     FullNoRecording,
 }
 
 impl Mode {
     /// Interleaved in this order; the full runs use the default mechanism.
-    const ALL: [Mode; 4] = [
+    const ALL: [Mode; 5] = [
         Mode::Bare(WakeKind::Socket),
         Mode::Bare(WakeKind::Semaphore),
         Mode::Full,
+        Mode::FullNoScene,
         Mode::FullNoRecording,
     ];
 
@@ -55,8 +58,13 @@ impl Mode {
             Mode::Bare(WakeKind::Socket) => "bare barrier, socket",
             Mode::Bare(WakeKind::Semaphore) => "bare barrier, semaphore",
             Mode::Full => "full, recording on",
+            Mode::FullNoScene => "full, recording on, scene off",
             Mode::FullNoRecording => "full, recording off",
         }
+    }
+
+    fn records(self) -> bool {
+        matches!(self, Mode::Full | Mode::FullNoScene)
     }
 }
 
@@ -126,7 +134,8 @@ fn one(fleet: &Fleet, mode: Mode, opts: &BenchOptions, dir: &Path) -> Result<Sam
     let mut o = RunOptions::new(fleet.clone(), opts.policy, out.clone());
     o.fleet_source = format!("bench: {} cars", fleet.cars.len());
     o.duration_s = Some(sim_s);
-    o.record = mode == Mode::Full;
+    o.record = mode.records();
+    o.scene = mode != Mode::FullNoScene;
     // The full runs on the semaphore, the unit of the table's last column (their
     // fleets have no car entering mid-run, where the semaphore once hung: WakeKind).
     o.wake = WakeKind::Semaphore;
@@ -154,7 +163,7 @@ fn one(fleet: &Fleet, mode: Mode, opts: &BenchOptions, dir: &Path) -> Result<Sam
     let q = |p: f64| ticks[((ticks.len() - 1) as f64 * p).round() as usize];
     let loop_s: f64 = ticks.iter().sum();
     let bytes = std::fs::metadata(&r.recording).map_or(0, |m| m.len());
-    if mode == Mode::Full {
+    if mode.records() {
         let _ = std::fs::remove_file(&r.recording);
         let _ = std::fs::remove_file(&r.manifest);
     }
@@ -169,7 +178,7 @@ fn one(fleet: &Fleet, mode: Mode, opts: &BenchOptions, dir: &Path) -> Result<Sam
             (u1.involuntary - u0.involuntary) / ticks.len().max(1) as f64,
         ),
         vehicle_rss_mb: r.vehicle_peak_rss_kb.unwrap_or(0) as f64 / 1024.0,
-        rec_bytes_per_sim_s: if mode == Mode::Full {
+        rec_bytes_per_sim_s: if mode.records() {
             bytes as f64 / sim_s
         } else {
             0.0
@@ -288,12 +297,12 @@ fn rows(report: &mut String, cars: usize, modes: &[Mode], samples: &[Vec<Sample>
             cars + 2,
             m.name(),
             med_med / cars as f64,
-            if *m == Mode::Full {
+            if m.records() {
                 format!("{:.0}", rec / 1e3)
             } else {
                 "-".into()
             },
-            if *m == Mode::Full {
+            if m.records() {
                 format!(
                     "{queued:.0} of {}, {blocked:.1}",
                     crate::recording::writer::BATCHES

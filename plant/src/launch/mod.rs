@@ -196,6 +196,9 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
                 faults_toml: d.faults_toml.clone(),
                 faults_source: opts.faults_source.clone(),
                 car_ids: ids.clone(),
+                scene: opts
+                    .scene
+                    .then(|| crate::recording::scene::SceneSetup::of(&opts.fleet)),
             },
         )?
     };

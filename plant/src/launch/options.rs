@@ -269,6 +269,8 @@ pub struct RunOptions {
     /// barrier alone (children answer every tick at once, no physics, no channel).
     pub record: bool,
     pub bare: bool,
+    /// Write the scene topics (`recording::scene`: Foxglove's 3D view of the run).
+    pub scene: bool,
     /// The lockstep barrier's event mechanism (`plant bench` measures both).
     pub wake: transport::WakeKind,
     /// Where SIGINT and SIGTERM are seen (the signal's number once one came). None:
@@ -306,6 +308,7 @@ impl RunOptions {
             answer_timeout_s: DEFAULT_ANSWER_TIMEOUT_S,
             record: true,
             bare: false,
+            scene: true,
             wake: transport::WakeKind::default(),
             stop_signal: None,
             time_ticks: false,

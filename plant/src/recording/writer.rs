@@ -19,6 +19,8 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use shared::msg::{Bsm, Command, Decision, Map, PlanEntry, Sensed, Spat, Tick};
 
+use crate::recording::foxglove;
+use crate::recording::scene::{Delivery, Scene, SceneSetup, SceneTopic};
 use crate::recording::tally::RadioTally;
 use crate::world::PlantEvent;
 
@@ -161,6 +163,9 @@ pub struct RunInfo {
     pub faults_toml: String,
     pub faults_source: String,
     pub car_ids: Vec<u32>,
+    /// The scene topics' scenario (`recording::scene`); None: no scene topics
+    /// (`plant run --no-scene`).
+    pub scene: Option<SceneSetup>,
 }
 
 pub struct Recorder {
@@ -388,6 +393,8 @@ struct Channels {
     cmd: Vec<u16>,
     bsm: Vec<u16>,
     seq: BTreeMap<u16, u32>,
+    /// The scene topics' builder and channels (in `SceneTopic::ALL`'s order).
+    scene: Option<(Scene, Vec<u16>)>,
     /// Log time of tick k is k * step_s.
     step_s: f64,
     /// One message's JSON, reused.
@@ -456,6 +463,7 @@ fn write_all(
         "jsonschema",
         &schema_json::<DecisionBatch>(),
     )?;
+    let scene = add_scene_channels(&mut w, info)?;
     let mut ch = Channels {
         clock: add(&mut w, topic::CLOCK, s_tick)?,
         spat: add(&mut w, topic::SPAT, s_spat)?,
@@ -467,6 +475,7 @@ fn write_all(
         cmd: Vec::new(),
         bsm: Vec::new(),
         seq: BTreeMap::new(),
+        scene,
         step_s: info.step_s,
         buf: Vec::with_capacity(4096),
     };
@@ -485,6 +494,10 @@ fn write_all(
         // The loop may have finished with its pool; then the batch is simply dropped.
         let _ = free.try_send(batch);
     }
+    if let Some((scene, _)) = &mut ch.scene {
+        scene.finish();
+    }
+    write_scene(&mut w, &mut ch, &mut totals)?;
     // What `plant inspect summary` needs beyond the MCAP statistics, so that it can
     // answer from the summary section without reading the chunks.
     w.write_metadata(&mcap::records::Metadata {
@@ -503,6 +516,14 @@ fn write_one(
     record: Record,
     decisions: &[Decision],
 ) -> Result<()> {
+    if let Some((scene, _)) = &mut ch.scene {
+        scene.observe(k, &record);
+        if let Record::Decisions { start, len, .. } = &record {
+            scene.decisions(&decisions[*start as usize..(*start + *len) as usize]);
+        }
+    }
+    // A tick's record closes the tick before: its scene goes first, in time order.
+    write_scene(w, ch, totals)?;
     {
         let mut buf = std::mem::take(&mut ch.buf);
         buf.clear();
@@ -530,21 +551,83 @@ fn write_one(
             }
             Record::Event(m) => serde_json::to_writer(&mut buf, m).map(|_| ch.events),
         }?;
-        let seq = ch.seq.entry(channel).or_insert(0);
-        *seq += 1;
         let time_ns = (k as f64 * ch.step_s * 1e9).round() as u64;
         totals.count(channel, time_ns, &record);
-        w.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: channel,
-                sequence: *seq,
-                log_time: time_ns,
-                publish_time: time_ns,
-            },
-            &buf,
-        )?;
+        write_message(w, &mut ch.seq, channel, time_ns, &buf)?;
         ch.buf = buf;
     }
+    Ok(())
+}
+
+/// The scene topics' schemas and channels, and their builder (None: `--no-scene`).
+fn add_scene_channels(
+    w: &mut mcap::Writer<BufWriter<File>>,
+    info: &RunInfo,
+) -> Result<Option<(Scene, Vec<u16>)>> {
+    Ok(match &info.scene {
+        None => None,
+        Some(setup) => {
+            let s_update = w.add_schema(
+                foxglove::SCENE_UPDATE,
+                "jsonschema",
+                foxglove::SCENE_UPDATE_SCHEMA.as_bytes(),
+            )?;
+            let s_tf = w.add_schema(
+                foxglove::FRAME_TRANSFORMS,
+                "jsonschema",
+                foxglove::FRAME_TRANSFORMS_SCHEMA.as_bytes(),
+            )?;
+            let s_delivery =
+                w.add_schema("v2x.Delivery", "jsonschema", &schema_json::<Delivery>())?;
+            let mut ids = Vec::new();
+            for t in SceneTopic::ALL {
+                let schema = match t {
+                    SceneTopic::Road | SceneTopic::Signals | SceneTopic::Cars => s_update,
+                    SceneTopic::Transforms => s_tf,
+                    SceneTopic::Delivery => s_delivery,
+                };
+                ids.push(w.add_channel(schema, t.topic(), "json", &BTreeMap::new())?);
+            }
+            Some((Scene::new(setup.clone(), info.step_s), ids))
+        }
+    })
+}
+
+/// Write the scene messages made so far.
+fn write_scene(
+    w: &mut mcap::Writer<BufWriter<File>>,
+    ch: &mut Channels,
+    totals: &mut Totals,
+) -> Result<()> {
+    let Some((scene, ids)) = &mut ch.scene else {
+        return Ok(());
+    };
+    for m in scene.drain() {
+        let channel = ids[m.topic as usize];
+        totals.span(channel, m.time_ns);
+        write_message(w, &mut ch.seq, channel, m.time_ns, &m.json)?;
+    }
+    Ok(())
+}
+
+fn write_message(
+    w: &mut mcap::Writer<BufWriter<File>>,
+    seqs: &mut BTreeMap<u16, u32>,
+    channel: u16,
+    time_ns: u64,
+    data: &[u8],
+) -> Result<()> {
+    let seq = seqs.entry(channel).or_insert(0);
+    *seq += 1;
+    w.write_to_known_channel(
+        &mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: *seq,
+            log_time: time_ns,
+            publish_time: time_ns,
+        },
+        data,
+    )?;
     Ok(())
 }
 
@@ -563,10 +646,14 @@ struct Totals {
 }
 
 impl Totals {
-    fn count(&mut self, channel: u16, time_ns: u64, record: &Record) {
+    fn span(&mut self, channel: u16, time_ns: u64) {
         let span = self.span_ns.entry(channel).or_insert((time_ns, time_ns));
         span.1 = span.1.max(time_ns);
         self.last_ns = self.last_ns.max(time_ns);
+    }
+
+    fn count(&mut self, channel: u16, time_ns: u64, record: &Record) {
+        self.span(channel, time_ns);
         match record {
             Record::Bsm(..) | Record::Spat(_) | Record::Map(_) => self.radio.broadcast(),
             Record::Event(e) => {
