@@ -18,7 +18,11 @@
 #    them out), every scene message validates against them, and the scene agrees
 #    with the recorded sensed states (and, without faults, with the SPaT), and
 #    the paths of recordings/foxglove-layout.json are in the paper recording,
-# 6. prints one line per step and exits 1 if any check failed on any recording,
+# 6. runs the paper scenario under `plant run --live --realtime 10` with two viewers
+#    on npm @foxglove/ws-protocol (live_client.mjs): one checks the scene it gets
+#    and leaves mid-run, one stops reading; the run ends as usual, counts the
+#    stalled viewer's drops and records the same bytes as the run without --live,
+# 7. prints one line per step and exits 1 if any check failed on any recording,
 #    2 if something could not be set up or run.
 #
 # Environment: INTEROP_VENV (the virtualenv), PLANT (default target/release/plant),
@@ -152,8 +156,64 @@ for entry in "${runs[@]}"; do
     ((rc == 0)) || status=1
 done
 
+# 6. Live: the paper run again under --live at 10x real time, watched by two viewers
+#    on the published client library: one reads and checks the scene and leaves
+#    mid-run, one subscribes to everything and stops reading. The run must end as
+#    usual, count what the stalled viewer missed, and record the same bytes as
+#    without --live.
+t0=$SECONDS
+live_mcap=$WORK/paper-live.mcap
+live_err=$WORK/paper-live.err
+rm -f "$live_mcap" "$live_mcap.run.json"
+(cd "$ROOT" && exec "$PLANT" run --quiet --live 127.0.0.1:0 --realtime 10 --out "$live_mcap") \
+    >"$WORK/paper-live.log" 2>"$live_err" &
+plant_pid=$!
+url=""
+for _ in $(seq 300); do
+    url=$(sed -n 's|^plant: live: \(ws://[^ ]*\) .*|\1|p' "$live_err" | head -1)
+    [[ -n $url ]] && break
+    kill -0 "$plant_pid" 2>/dev/null || break
+    sleep 0.1
+done
+if [[ -z $url ]]; then
+    cat "$live_err" >&2
+    kill "$plant_pid" 2>/dev/null || true
+    die "paper-live: 'plant run --live' printed no address"
+fi
+(cd "$HERE" && exec node live_client.mjs stall "$url") >"$WORK/stall.log" 2>&1 &
+stall_pid=$!
+rc=0
+(cd "$HERE" && node live_client.mjs read "$url" "$FOXGLOVE_SCHEMAS" 200) || rc=$?
+plant_rc=0
+wait "$plant_pid" || plant_rc=$?
+kill "$stall_pid" 2>/dev/null || true
+wait "$stall_pid" 2>/dev/null || true
+report=$(grep '^plant: live: .* client' "$live_err" || true)
+dropped=$(sed -n 's/.* sent, \([0-9]*\) dropped.*/\1/p' <<<"$report")
+live_ok=1
+if ((rc != 0)); then
+    echo "interop: paper-live: the reading viewer failed (exit $rc)" >&2
+    live_ok=0
+fi
+if ((plant_rc != 0)); then
+    cat "$live_err" >&2
+    echo "interop: paper-live: 'plant run --live' exit $plant_rc" >&2
+    live_ok=0
+fi
+if ! cmp -s "$WORK/paper.mcap" "$live_mcap"; then
+    echo "interop: paper-live: the recording is not byte-identical to the run without --live" >&2
+    live_ok=0
+fi
+if [[ ! $report =~ ^plant:\ live:\ 2\ client ]] || ! ((${dropped:-0} > 0)); then
+    echo "interop: paper-live: expected 2 clients and the stalled one's drops counted: '$report'" >&2
+    cat "$WORK/stall.log" >&2
+    live_ok=0
+fi
+echo "interop: paper-live: ${report#plant: live: }; recording byte-identical: $( ((live_ok)) && echo yes || echo NO) ($((SECONDS - t0)) s)"
+((live_ok)) || status=1
+
 if ((status == 0)); then
-    echo "interop: OK, ${#runs[@]} recordings read by both readers, their scenes valid ($((SECONDS - START)) s)"
+    echo "interop: OK, ${#runs[@]} recordings read by both readers, their scenes valid, a live run watched ($((SECONDS - START)) s)"
 else
     echo "interop: FAILED: a reader failed (see above) ($((SECONDS - START)) s)" >&2
 fi

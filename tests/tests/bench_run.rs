@@ -18,7 +18,7 @@ fn bench_measures_the_bare_barrier_and_the_full_emulator_side_by_side() {
         .filter(|l| l.starts_with("| 16 |"))
         .map(|l| l.split('|').map(str::trim).collect())
         .collect();
-    assert_eq!(rows.len(), 5, "{text}");
+    assert_eq!(rows.len(), 6, "{text}");
     let modes: Vec<&str> = rows.iter().map(|r| r[3]).collect();
     assert_eq!(
         modes,
@@ -27,6 +27,7 @@ fn bench_measures_the_bare_barrier_and_the_full_emulator_side_by_side() {
             "bare barrier, semaphore",
             "full, recording on",
             "full, recording on, scene off",
+            "full, recording on, --live without a client",
             "full, recording off"
         ]
     );
@@ -48,12 +49,12 @@ fn bench_measures_the_bare_barrier_and_the_full_emulator_side_by_side() {
             .position(|h| h.starts_with(name))
             .unwrap_or_else(|| panic!("no column {name}: {text}"))
     };
-    // Every mode against the semaphore barrier, which is the column's unit. (Not
+    // Every mode against the socket barrier, which is the column's unit. (Not
     // asserted: that the full emulator costs more. One short repetition on a
     // loaded machine may not show it; the benchmark's job is to measure it.)
-    let ratio = |row: usize| -> f64 { rows[row][col("/ bare semaphore")].parse().unwrap() };
-    assert_eq!(ratio(1), 1.0, "{text}");
-    assert!((0..5).all(|r| ratio(r) > 0.0), "{text}");
+    let ratio = |row: usize| -> f64 { rows[row][col("/ bare socket")].parse().unwrap() };
+    assert_eq!(ratio(0), 1.0, "{text}");
+    assert!((0..6).all(|r| ratio(r) > 0.0), "{text}");
     // Both barriers compared in the run itself.
     let line = text
         .lines()

@@ -447,3 +447,42 @@ fn a_start_up_timeout_is_one_short_line() {
         assert_eq!(o.status.code(), Some(2), "--answer-timeout-s {bad}");
     }
 }
+
+/// `--live` on an address already taken is exit 2 naming it, before any process of
+/// the run starts: no recording, no shared-memory file of the run. A `--realtime`
+/// that is not a positive factor is exit 2 naming it.
+#[test]
+fn a_live_address_in_use_and_a_bad_realtime_are_exit_2() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = taken.local_addr().unwrap().to_string();
+    let dir = tempfile::tempdir().unwrap();
+    let out_file = dir.path().join("x.mcap");
+    let mut c = plant();
+    c.args(["run", "--quiet", "--live", &addr, "--out"])
+        .arg(&out_file)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    let child = c.spawn().unwrap();
+    let pid = child.id();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&format!("--live {addr}: cannot listen there")),
+        "{err}"
+    );
+    assert!(!out_file.exists(), "a recording was left");
+    assert!(shm_entries_of(pid).is_empty(), "{:?}", shm_entries_of(pid));
+    drop(taken);
+
+    for bad in ["0", "-2", "inf"] {
+        let mut c = plant();
+        c.args(["run", "--quiet", &format!("--realtime={bad}"), "--out"])
+            .arg(&out_file);
+        let out = run_with_timeout(c, Duration::from_secs(30));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{bad}: {err}");
+        assert!(err.contains(&format!("--realtime {bad}")), "{err}");
+        assert!(!out_file.exists());
+    }
+}

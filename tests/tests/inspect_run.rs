@@ -77,13 +77,19 @@ fn summary_answers_from_the_summary_section_and_agrees_with_the_messages() {
         "{s}"
     );
     let topics = s["topics"].as_array().unwrap();
-    assert_eq!(topics.len(), 6 + 3 * 16);
+    // Six run-wide topics, three per car, and the five scene topics.
+    assert_eq!(topics.len(), 6 + 3 * 16 + 5);
     let total: u64 = topics.iter().map(|t| t["messages"].as_u64().unwrap()).sum();
     assert_eq!(s["messages"].as_u64().unwrap(), total);
     let clock = topics.iter().find(|t| t["topic"] == "/clock").unwrap();
     assert!(
         (clock["rate_hz"].as_f64().unwrap() - 100.0).abs() < 0.5,
         "{clock}"
+    );
+    let cars = topics.iter().find(|t| t["topic"] == "/scene/cars").unwrap();
+    assert!(
+        (cars["rate_hz"].as_f64().unwrap() - 10.0).abs() < 0.1,
+        "{cars}"
     );
     assert_eq!(s["events"]["crossing"], 16);
     assert!(s["events"]["mode_change"].as_u64().unwrap() > 16);

@@ -143,6 +143,7 @@ fn no_import_circle_between_modules() {
         "launch",
         "world",
         "recording",
+        "live",
         "inspect",
         "figures",
         "experiments",
@@ -163,7 +164,9 @@ fn no_import_circle_between_modules() {
     let graph = module_imports(&root.join("plant/src"), &plant);
     for offline in ["inspect", "figures", "recording", "world"] {
         assert!(
-            !graph[offline].contains("launch") && !graph[offline].contains("experiments"),
+            !graph[offline].contains("launch")
+                && !graph[offline].contains("experiments")
+                && !graph[offline].contains("live"),
             "{offline} imports {:?}",
             graph[offline]
         );

@@ -54,6 +54,16 @@ pub struct RunArgs {
     /// as Foxglove's 3D panel shows it). The other topics are the same either way.
     #[arg(long)]
     pub no_scene: bool,
+    /// Serve the run to Foxglove while it runs (Foxglove WebSocket protocol, on
+    /// loopback by default; port 0 picks a free port). The address goes to stderr,
+    /// also with --quiet. The run never waits for a viewer; the recording is the
+    /// same with or without it.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = plant::live::DEFAULT_ADDR)]
+    pub live: Option<std::net::SocketAddr>,
+    /// Hold sim time to F x wall time (1: real time), so a person can watch
+    /// (default: as fast as it goes).
+    #[arg(long, value_name = "F")]
+    pub realtime: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -65,6 +75,7 @@ pub enum OnNodeFailure {
 pub fn run(a: RunArgs) -> Result<()> {
     launch::check_step(a.step)?;
     launch::check_duration(a.duration)?;
+    launch::check_realtime(a.realtime)?;
     let limits = a.limits.limits()?;
     let scenario = Scenario::load(a.fleet.as_deref(), a.faults.as_deref())?;
     let out = a.out.unwrap_or_else(|| {
@@ -77,6 +88,8 @@ pub fn run(a: RunArgs) -> Result<()> {
     opts.seed = a.seed;
     opts.wake = a.wake;
     opts.scene = !a.no_scene;
+    opts.live = a.live;
+    opts.realtime = a.realtime;
     opts.step_s = a.step;
     opts.duration_s = a.duration;
     limits.apply(&mut opts);
@@ -90,6 +103,12 @@ pub fn run(a: RunArgs) -> Result<()> {
         eprintln!(
             "plant: reading the metrics back from {} ...",
             r.recording.display()
+        );
+    }
+    if let Some(l) = &r.live {
+        eprintln!(
+            "plant: live: {} client(s); {} messages queued for them, {} sent, {} dropped (a client's queue was full)",
+            l.clients, l.queued, l.sent, l.dropped
         );
     }
     let m =

@@ -40,16 +40,19 @@ enum Mode {
     Full,
     /// Recording on without the scene topics (`plant run --no-scene`).
     FullNoScene,
+    /// Recording on and `--live` on loopback with no client connected.
+    FullLive,
     FullNoRecording,
 }
 
 impl Mode {
     /// Interleaved in this order; the full runs use the default mechanism.
-    const ALL: [Mode; 5] = [
+    const ALL: [Mode; 6] = [
         Mode::Bare(WakeKind::Socket),
         Mode::Bare(WakeKind::Semaphore),
         Mode::Full,
         Mode::FullNoScene,
+        Mode::FullLive,
         Mode::FullNoRecording,
     ];
 
@@ -59,12 +62,13 @@ impl Mode {
             Mode::Bare(WakeKind::Semaphore) => "bare barrier, semaphore",
             Mode::Full => "full, recording on",
             Mode::FullNoScene => "full, recording on, scene off",
+            Mode::FullLive => "full, recording on, --live without a client",
             Mode::FullNoRecording => "full, recording off",
         }
     }
 
     fn records(self) -> bool {
-        matches!(self, Mode::Full | Mode::FullNoScene)
+        matches!(self, Mode::Full | Mode::FullNoScene | Mode::FullLive)
     }
 }
 
@@ -136,9 +140,13 @@ fn one(fleet: &Fleet, mode: Mode, opts: &BenchOptions, dir: &Path) -> Result<Sam
     o.duration_s = Some(sim_s);
     o.record = mode.records();
     o.scene = mode != Mode::FullNoScene;
-    // The full runs on the semaphore, the unit of the table's last column (their
-    // fleets have no car entering mid-run, where the semaphore once hung: WakeKind).
-    o.wake = WakeKind::Semaphore;
+    if mode == Mode::FullLive {
+        o.live = Some(std::net::SocketAddr::from(([127, 0, 0, 1], 0)));
+    }
+    // The full runs on the socket, the default and the unit of the table's last
+    // column: on the semaphore a full 64-car run hung in `await_done` (2026-12-25,
+    // the plant parked on the semaphore with no wake-up coming; issue 17).
+    o.wake = WakeKind::Socket;
     if let Mode::Bare(wake) = mode {
         o.bare = true;
         o.wake = wake;
@@ -209,7 +217,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Stri
     );
     let _ = writeln!(
         report,
-        "| cars | processes | mode | tick median (us) | tick p99 (us) | sim s / wall s | CPU s | per car-tick (us) | context switches / tick (voluntary, involuntary) | vehicle RSS (MB) | recording (kB / sim s) | writer lag (batches queued, loop blocked ms) | / bare semaphore |"
+        "| cars | processes | mode | tick median (us) | tick p99 (us) | sim s / wall s | CPU s | per car-tick (us) | context switches / tick (voluntary, involuntary) | vehicle RSS (MB) | recording (kB / sim s) | writer lag (batches queued, loop blocked ms) | / bare socket |"
     );
     let _ = writeln!(
         report,
@@ -273,7 +281,7 @@ fn rows(report: &mut String, cars: usize, modes: &[Mode], samples: &[Vec<Sample>
             .unwrap_or(0);
         median(samples[i].iter().map(|s| s.median_us).collect())
     };
-    let baseline = bare_median(WakeKind::Semaphore);
+    let baseline = bare_median(WakeKind::Socket);
     for (i, m) in modes.iter().enumerate() {
         let s = &samples[i];
         let col = |f: fn(&Sample) -> f64| {
@@ -312,7 +320,7 @@ fn rows(report: &mut String, cars: usize, modes: &[Mode], samples: &[Vec<Sample>
             },
         );
     }
-    baseline / bare_median(WakeKind::Socket)
+    bare_median(WakeKind::Semaphore) / baseline
 }
 
 /// The paper scenario as `plant run` runs it (default settings, recording on), from

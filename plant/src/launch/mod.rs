@@ -29,7 +29,7 @@ pub use manifest::{Phases, peak_rss_kb};
 pub use options::{
     DEFAULT_ANSWER_TIMEOUT_S, DEFAULT_MAX_SIM_S, DEFAULT_STARTUP_TIMEOUT_S, HALT_DECEL_MPS2,
     NodeFailure, RunLimits, RunOptions, Scenario, check_duration, check_fresh, check_out_dir,
-    check_out_file, check_step,
+    check_out_file, check_realtime, check_step,
 };
 
 use crate::recording::writer::{Record, Recorder, RecorderLag, RunInfo};
@@ -98,6 +98,8 @@ pub struct RunResult {
     pub phases: Phases,
     /// Cars joining and leaving the running lockstep, and what they cost it.
     pub membership: lockstep::Membership,
+    /// `--live`: what the viewers got.
+    pub live: Option<crate::live::LiveReport>,
 }
 
 /// Removes the run's shared-memory files when the run ends, however it ends.
@@ -135,6 +137,8 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     transport::raise_nofile_limit();
     let d = make_domain(&opts)?;
     let _cleanup = DomainGuard(d.run_id.clone());
+    // Listening before any process starts: a port in use stops the run here.
+    let live = start_live(&opts, &d.run_id)?;
 
     let nodes = d.domain.nodes("plant", opts.wake)?;
     let ids: Vec<u32> = opts.fleet.cars.iter().map(|c| c.id).collect();
@@ -182,26 +186,7 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
     // Every node and port exists now: no other user may read or write any of it.
     transport::restrict_domain_permissions(&d.run_id);
 
-    let recorder = if !opts.record || opts.bare {
-        Recorder::disabled(&opts.out)
-    } else {
-        Recorder::start(
-            &opts.out,
-            RunInfo {
-                fleet_toml: d.fleet_toml.clone(),
-                fleet_source: opts.fleet_source.clone(),
-                policy: opts.policy,
-                seed: opts.seed,
-                step_s: opts.step_s,
-                faults_toml: d.faults_toml.clone(),
-                faults_source: opts.faults_source.clone(),
-                car_ids: ids.clone(),
-                scene: opts
-                    .scene
-                    .then(|| crate::recording::scene::SceneSetup::of(&opts.fleet)),
-            },
-        )?
-    };
+    let recorder = start_recorder(&opts, &d, &ids, live.as_ref())?;
     let lockstep = Lockstep::build(LockstepParts {
         services,
         ports,
@@ -220,7 +205,73 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         first_tick_s: started.elapsed().as_secs_f64(),
         teardown_s: 0.0,
     };
-    run_loop(&opts, &d.run_id, lockstep, phases)
+    let mut result = run_loop(&opts, &d.run_id, lockstep, phases)?;
+    // The recording is finished: the viewers get what is queued for them, then go.
+    result.live = live.map(|l| l.finish(Duration::from_secs(2)));
+    Ok(result)
+}
+
+/// `--live`: the server, listening, its address said on stderr.
+fn start_live(opts: &RunOptions, run_id: &str) -> Result<Option<crate::live::LiveServer>> {
+    let Some(addr) = opts.live else {
+        return Ok(None);
+    };
+    let server = crate::live::LiveServer::start(addr, run_id)?;
+    eprintln!(
+        "plant: live: ws://{} (Foxglove: Open connection > Foxglove WebSocket)",
+        server.addr()
+    );
+    Ok(Some(server))
+}
+
+/// The recorder of the run (none for benchmarks without one), feeding `live`.
+fn start_recorder(
+    opts: &RunOptions,
+    d: &RunDomain,
+    ids: &[u32],
+    live: Option<&crate::live::LiveServer>,
+) -> Result<Recorder> {
+    let mut recorder = if !opts.record || opts.bare {
+        Recorder::disabled(&opts.out)
+    } else {
+        Recorder::start_with_tap(
+            &opts.out,
+            RunInfo {
+                fleet_toml: d.fleet_toml.clone(),
+                fleet_source: opts.fleet_source.clone(),
+                policy: opts.policy,
+                seed: opts.seed,
+                step_s: opts.step_s,
+                faults_toml: d.faults_toml.clone(),
+                faults_source: opts.faults_source.clone(),
+                car_ids: ids.to_vec(),
+                scene: opts
+                    .scene
+                    .then(|| crate::recording::scene::SceneSetup::of(&opts.fleet)),
+            },
+            live.map(crate::live::LiveServer::tap),
+        )?
+    };
+    if live.is_some() && opts.realtime.is_some() {
+        recorder.hand_over_every(LIVE_HAND_OVER_TICKS);
+    }
+    Ok(recorder)
+}
+
+/// With `--live --realtime`, the loop hands the recorder's batch over every 10 ticks
+/// (0.1 s of sim time), so a viewer is never further behind; the file is the same.
+/// Paced, the loop leaves the writer the time for it. Unpaced, batches go when full
+/// (about 80 ticks at 16 cars: a few ms of wall time at full speed): smaller ones
+/// would make the loop wait for a writer that a loaded machine starves (measured:
+/// 16 cars at half speed beside a sweep).
+const LIVE_HAND_OVER_TICKS: u64 = 10;
+
+/// `--realtime F`: wait until tick `k` is due, `k * step / F` after the loop began.
+fn pace(loop_started: Instant, k: u64, step_s: f64, factor: f64) {
+    let due = Duration::from_secs_f64(k as f64 * step_s / factor);
+    if let Some(wait) = due.checked_sub(loop_started.elapsed()) {
+        std::thread::sleep(wait);
+    }
 }
 
 /// A flag that holds the number of the first SIGINT or SIGTERM received from now on.
@@ -343,6 +394,9 @@ fn run_loop(
         let excused = ls.reap_left(k);
         allocs.tick_done(k, excused);
         k += 1;
+        if let Some(factor) = opts.realtime {
+            pace(loop_started, k, step_s, factor);
+        }
         // The progress line is formatted once per 100 ticks (it allocates its text),
         // and only when shown.
         if let Some(pb) = progress.as_ref().filter(|_| k.is_multiple_of(100)) {
@@ -429,6 +483,7 @@ fn stop(
         vehicle_peak_rss_kb,
         phases,
         membership: ls.membership,
+        live: None,
     })
 }
 

@@ -205,6 +205,16 @@ pub fn check_seconds(flag: &str, s: f64) -> Result<(), BadArgument> {
     }
 }
 
+/// `--realtime F`: a positive, finite factor of sim time over wall time.
+pub fn check_realtime(f: Option<f64>) -> Result<(), BadArgument> {
+    match f {
+        Some(f) if !(f.is_finite() && f > 0.0) => Err(BadArgument(format!(
+            "--realtime {f}: must be a positive factor of sim time over wall time (1: real time)"
+        ))),
+        _ => Ok(()),
+    }
+}
+
 /// The limits a user sets on a run (`--max-sim-s`, `--startup-timeout-s`,
 /// `--answer-timeout-s`), the same for `run`, `compare` and `sweep`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -280,6 +290,11 @@ pub struct RunOptions {
     /// Keep the wall time of every tick in `RunResult::tick_wall_s` (benchmarks; 8
     /// bytes a tick, so off for ordinary runs, whose memory must stay flat).
     pub time_ticks: bool,
+    /// `--live ADDR`: serve the recording's topics over the Foxglove WebSocket
+    /// protocol while the run records them (`crate::live`).
+    pub live: Option<std::net::SocketAddr>,
+    /// `--realtime F`: hold sim time to F x wall time (None: as fast as it goes).
+    pub realtime: Option<f64>,
 }
 
 impl RunOptions {
@@ -312,6 +327,8 @@ impl RunOptions {
             wake: transport::WakeKind::default(),
             stop_signal: None,
             time_ticks: false,
+            live: None,
+            realtime: None,
         }
     }
 }

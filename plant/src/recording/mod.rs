@@ -6,4 +6,6 @@ pub mod foxglove;
 pub mod reader;
 pub mod scene;
 pub mod tally;
+pub mod tap;
+mod totals;
 pub mod writer;

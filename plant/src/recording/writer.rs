@@ -21,7 +21,8 @@ use shared::msg::{Bsm, Command, Decision, Map, PlanEntry, Sensed, Spat, Tick};
 
 use crate::recording::foxglove;
 use crate::recording::scene::{Delivery, Scene, SceneSetup, SceneTopic};
-use crate::recording::tally::RadioTally;
+use crate::recording::tap::{Catalog, Tap};
+use crate::recording::totals::Totals;
 use crate::world::PlantEvent;
 
 /// What the lockstep loop hands the writer. `k` is the tick it belongs to.
@@ -176,6 +177,9 @@ pub struct Recorder {
     batch: Batch,
     lag: RecorderLag,
     handle: Option<JoinHandle<Result<()>>>,
+    /// Hand a batch over at least every this many ticks (0: only when full). A live
+    /// viewer sees the run no later than this; the file is the same either way.
+    every_ticks: u64,
     pub path: PathBuf,
 }
 
@@ -240,11 +244,17 @@ impl Recorder {
             batch: Batch::default(),
             lag: RecorderLag::default(),
             handle: None,
+            every_ticks: 0,
             path: path.to_path_buf(),
         }
     }
 
     pub fn start(path: &Path, info: RunInfo) -> Result<Self> {
+        Self::start_with_tap(path, info, None)
+    }
+
+    /// A recorder whose writer also hands every message to `tap` (`--live`).
+    pub fn start_with_tap(path: &Path, info: RunInfo, tap: Option<Box<dyn Tap>>) -> Result<Self> {
         // A receiver decides at most one message per sender and class a tick.
         let decisions = BATCH_DECISIONS.max(4 * (info.car_ids.len() + 16));
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -275,7 +285,7 @@ impl Recorder {
             .name("mcap-writer".into())
             .spawn(move || {
                 yield_to_the_lockstep();
-                write_all(BufWriter::new(file), &info, rx, free_tx)
+                write_all(BufWriter::new(file), &info, rx, free_tx, tap)
                     .with_context(|| format!("writing the recording {shown}"))
             })
             .context("starting the recorder thread")?;
@@ -288,13 +298,27 @@ impl Recorder {
                 ..RecorderLag::default()
             },
             handle: Some(handle),
+            every_ticks: 0,
             path: path.to_path_buf(),
         })
+    }
+
+    /// Hand over what is batched at least every `ticks` ticks (`--live`: 10, so a
+    /// viewer is at most 0.1 s of sim time behind the writer).
+    pub fn hand_over_every(&mut self, ticks: u64) {
+        self.every_ticks = ticks;
     }
 
     pub fn record(&mut self, k: u64, r: Record) {
         if self.tx.is_none() {
             return;
+        }
+        if self.every_ticks > 0
+            && matches!(r, Record::Tick(_))
+            && k.is_multiple_of(self.every_ticks)
+            && !self.batch.records.is_empty()
+        {
+            self.hand_over();
         }
         self.batch.records.push((k, r));
         if self.batch.records.len() >= BATCH_RECORDS {
@@ -397,6 +421,8 @@ struct Channels {
     scene: Option<(Scene, Vec<u16>)>,
     /// Log time of tick k is k * step_s.
     step_s: f64,
+    /// `--live`: every message also goes to it.
+    tap: Option<Box<dyn Tap>>,
     /// One message's JSON, reused.
     buf: Vec<u8>,
 }
@@ -410,6 +436,7 @@ fn write_all(
     info: &RunInfo,
     rx: Receiver<Batch>,
     free: Sender<Batch>,
+    mut tap: Option<Box<dyn Tap>>,
 ) -> Result<()> {
     let mut w = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
@@ -447,43 +474,43 @@ fn write_all(
         data: std::borrow::Cow::Borrowed(info.faults_toml.as_bytes()),
     })?;
 
-    let add = |w: &mut mcap::Writer<BufWriter<File>>, topic: &str, schema: u16| {
-        w.add_channel(schema, topic, "json", &BTreeMap::new())
-    };
-    let s_tick = w.add_schema("v2x.Tick", "jsonschema", &schema_json::<Tick>())?;
-    let s_sensed = w.add_schema("v2x.Sensed", "jsonschema", &schema_json::<Sensed>())?;
-    let s_cmd = w.add_schema("v2x.Command", "jsonschema", &schema_json::<Command>())?;
-    let s_bsm = w.add_schema("v2x.Bsm", "jsonschema", &schema_json::<Bsm>())?;
-    let s_spat = w.add_schema("v2x.Spat", "jsonschema", &schema_json::<Spat>())?;
-    let s_map = w.add_schema("v2x.Map", "jsonschema", &schema_json::<Map>())?;
-    let s_plan = w.add_schema("v2x.PlanEntry", "jsonschema", &schema_json::<PlanEntry>())?;
-    let s_event = w.add_schema("v2x.PlantEvent", "jsonschema", &schema_json::<PlantEvent>())?;
-    let s_decision = w.add_schema(
-        "v2x.DecisionBatch",
-        "jsonschema",
-        &schema_json::<DecisionBatch>(),
-    )?;
-    let scene = add_scene_channels(&mut w, info)?;
+    let mut cat = Catalog::new(tap.is_some());
+    let s_tick = cat.schema(&mut w, "v2x.Tick", &schema_json::<Tick>())?;
+    let s_sensed = cat.schema(&mut w, "v2x.Sensed", &schema_json::<Sensed>())?;
+    let s_cmd = cat.schema(&mut w, "v2x.Command", &schema_json::<Command>())?;
+    let s_bsm = cat.schema(&mut w, "v2x.Bsm", &schema_json::<Bsm>())?;
+    let s_spat = cat.schema(&mut w, "v2x.Spat", &schema_json::<Spat>())?;
+    let s_map = cat.schema(&mut w, "v2x.Map", &schema_json::<Map>())?;
+    let s_plan = cat.schema(&mut w, "v2x.PlanEntry", &schema_json::<PlanEntry>())?;
+    let s_event = cat.schema(&mut w, "v2x.PlantEvent", &schema_json::<PlantEvent>())?;
+    let s_decision = cat.schema(&mut w, "v2x.DecisionBatch", &schema_json::<DecisionBatch>())?;
+    let scene = add_scene_channels(&mut w, &mut cat, info)?;
     let mut ch = Channels {
-        clock: add(&mut w, topic::CLOCK, s_tick)?,
-        spat: add(&mut w, topic::SPAT, s_spat)?,
-        map: add(&mut w, topic::MAP, s_map)?,
-        plan: add(&mut w, topic::PLAN, s_plan)?,
-        events: add(&mut w, topic::EVENTS, s_event)?,
-        decisions: add(&mut w, topic::DECISIONS, s_decision)?,
+        clock: cat.channel(&mut w, topic::CLOCK, s_tick)?,
+        spat: cat.channel(&mut w, topic::SPAT, s_spat)?,
+        map: cat.channel(&mut w, topic::MAP, s_map)?,
+        plan: cat.channel(&mut w, topic::PLAN, s_plan)?,
+        events: cat.channel(&mut w, topic::EVENTS, s_event)?,
+        decisions: cat.channel(&mut w, topic::DECISIONS, s_decision)?,
         sensed: Vec::new(),
         cmd: Vec::new(),
         bsm: Vec::new(),
         seq: BTreeMap::new(),
         scene,
         step_s: info.step_s,
+        tap: None,
         buf: Vec::with_capacity(4096),
     };
     for &id in &info.car_ids {
-        ch.sensed.push(add(&mut w, &topic::sensed(id), s_sensed)?);
-        ch.cmd.push(add(&mut w, &topic::cmd(id), s_cmd)?);
-        ch.bsm.push(add(&mut w, &topic::bsm(id), s_bsm)?);
+        ch.sensed
+            .push(cat.channel(&mut w, &topic::sensed(id), s_sensed)?);
+        ch.cmd.push(cat.channel(&mut w, &topic::cmd(id), s_cmd)?);
+        ch.bsm.push(cat.channel(&mut w, &topic::bsm(id), s_bsm)?);
     }
+    if let Some(t) = &mut tap {
+        t.advertise(cat.into_channels());
+    }
+    ch.tap = tap;
 
     let mut totals = Totals::default();
     for mut batch in rx {
@@ -553,7 +580,7 @@ fn write_one(
         }?;
         let time_ns = (k as f64 * ch.step_s * 1e9).round() as u64;
         totals.count(channel, time_ns, &record);
-        write_message(w, &mut ch.seq, channel, time_ns, &buf)?;
+        write_message(w, &mut ch.seq, &mut ch.tap, channel, time_ns, &buf)?;
         ch.buf = buf;
     }
     Ok(())
@@ -562,23 +589,23 @@ fn write_one(
 /// The scene topics' schemas and channels, and their builder (None: `--no-scene`).
 fn add_scene_channels(
     w: &mut mcap::Writer<BufWriter<File>>,
+    cat: &mut Catalog,
     info: &RunInfo,
 ) -> Result<Option<(Scene, Vec<u16>)>> {
     Ok(match &info.scene {
         None => None,
         Some(setup) => {
-            let s_update = w.add_schema(
+            let s_update = cat.schema(
+                w,
                 foxglove::SCENE_UPDATE,
-                "jsonschema",
                 foxglove::SCENE_UPDATE_SCHEMA.as_bytes(),
             )?;
-            let s_tf = w.add_schema(
+            let s_tf = cat.schema(
+                w,
                 foxglove::FRAME_TRANSFORMS,
-                "jsonschema",
                 foxglove::FRAME_TRANSFORMS_SCHEMA.as_bytes(),
             )?;
-            let s_delivery =
-                w.add_schema("v2x.Delivery", "jsonschema", &schema_json::<Delivery>())?;
+            let s_delivery = cat.schema(w, "v2x.Delivery", &schema_json::<Delivery>())?;
             let mut ids = Vec::new();
             for t in SceneTopic::ALL {
                 let schema = match t {
@@ -586,7 +613,7 @@ fn add_scene_channels(
                     SceneTopic::Transforms => s_tf,
                     SceneTopic::Delivery => s_delivery,
                 };
-                ids.push(w.add_channel(schema, t.topic(), "json", &BTreeMap::new())?);
+                ids.push(cat.channel(w, t.topic(), schema)?);
             }
             Some((Scene::new(setup.clone(), info.step_s), ids))
         }
@@ -605,18 +632,23 @@ fn write_scene(
     for m in scene.drain() {
         let channel = ids[m.topic as usize];
         totals.span(channel, m.time_ns);
-        write_message(w, &mut ch.seq, channel, m.time_ns, &m.json)?;
+        write_message(w, &mut ch.seq, &mut ch.tap, channel, m.time_ns, &m.json)?;
     }
     Ok(())
 }
 
+/// One message to the file, and to the tap if there is one.
 fn write_message(
     w: &mut mcap::Writer<BufWriter<File>>,
     seqs: &mut BTreeMap<u16, u32>,
+    tap: &mut Option<Box<dyn Tap>>,
     channel: u16,
     time_ns: u64,
     data: &[u8],
 ) -> Result<()> {
+    if let Some(t) = tap {
+        t.message(channel, time_ns, data);
+    }
     let seq = seqs.entry(channel).or_insert(0);
     *seq += 1;
     w.write_to_known_channel(
@@ -633,64 +665,6 @@ fn write_message(
 
 /// Name of the metadata record written at the end of a run with its totals.
 pub const RUN_TOTALS_METADATA: &str = "run_totals";
-
-/// Counts kept while writing, for the `run_totals` metadata.
-#[derive(Default)]
-struct Totals {
-    /// Per channel id: first and last log time (ns).
-    span_ns: BTreeMap<u16, (u64, u64)>,
-    radio: RadioTally,
-    events: BTreeMap<&'static str, u64>,
-    mode_changes: BTreeMap<&'static str, u64>,
-    last_ns: u64,
-}
-
-impl Totals {
-    fn span(&mut self, channel: u16, time_ns: u64) {
-        let span = self.span_ns.entry(channel).or_insert((time_ns, time_ns));
-        span.1 = span.1.max(time_ns);
-        self.last_ns = self.last_ns.max(time_ns);
-    }
-
-    fn count(&mut self, channel: u16, time_ns: u64, record: &Record) {
-        self.span(channel, time_ns);
-        match record {
-            Record::Bsm(..) | Record::Spat(_) | Record::Map(_) => self.radio.broadcast(),
-            Record::Event(e) => {
-                *self.events.entry(e.kind.name()).or_insert(0) += 1;
-                if let crate::world::EventKind::ModeChange { reason, .. } = &e.kind {
-                    *self.mode_changes.entry(reason.name()).or_insert(0) += 1;
-                }
-            }
-            _ => {}
-        }
-    }
-
-    fn count_decisions(&mut self, d: &[Decision]) {
-        for d in d {
-            self.radio.reception(d.delivered == 1, d.reason);
-        }
-    }
-
-    fn into_metadata(self) -> BTreeMap<String, String> {
-        let spans: BTreeMap<String, (u64, u64)> = self
-            .span_ns
-            .iter()
-            .map(|(id, span)| (id.to_string(), *span))
-            .collect();
-        let mut m = BTreeMap::new();
-        let json = |v: serde_json::Value| v.to_string();
-        m.insert("channel_span_ns".into(), json(serde_json::json!(spans)));
-        m.insert("radio".into(), json(serde_json::json!(self.radio)));
-        m.insert("events".into(), json(serde_json::json!(self.events)));
-        m.insert(
-            "mode_changes".into(),
-            json(serde_json::json!(self.mode_changes)),
-        );
-        m.insert("sim_end_ns".into(), self.last_ns.to_string());
-        m
-    }
-}
 
 #[cfg(test)]
 mod tests {
