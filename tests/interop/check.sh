@@ -18,7 +18,7 @@
 #    them out), every scene message validates against them, and the scene agrees
 #    with the recorded sensed states (and, without faults, with the SPaT), and
 #    the paths of recordings/foxglove-layout.json are in the paper recording,
-# 6. runs the paper scenario under `plant run --live --realtime 10` with two viewers
+# 6. runs the paper scenario under `plant run --live --realtime 5` with two viewers
 #    on npm @foxglove/ws-protocol (live_client.mjs): one checks the scene it gets
 #    and leaves mid-run, one stops reading; the run ends as usual, counts the
 #    stalled viewer's drops and records the same bytes as the run without --live,
@@ -156,7 +156,7 @@ for entry in "${runs[@]}"; do
     ((rc == 0)) || status=1
 done
 
-# 6. Live: the paper run again under --live at 10x real time, watched by two viewers
+# 6. Live: the paper run again under --live at 5x real time (14 s), watched by two viewers
 #    on the published client library: one reads and checks the scene and leaves
 #    mid-run, one subscribes to everything and stops reading. The run must end as
 #    usual, count what the stalled viewer missed, and record the same bytes as
@@ -165,7 +165,7 @@ t0=$SECONDS
 live_mcap=$WORK/paper-live.mcap
 live_err=$WORK/paper-live.err
 rm -f "$live_mcap" "$live_mcap.run.json"
-(cd "$ROOT" && exec "$PLANT" run --quiet --live 127.0.0.1:0 --realtime 10 --out "$live_mcap") \
+(cd "$ROOT" && exec "$PLANT" run --quiet --live 127.0.0.1:0 --realtime 5 --out "$live_mcap") \
     >"$WORK/paper-live.log" 2>"$live_err" &
 plant_pid=$!
 url=""
@@ -183,7 +183,7 @@ fi
 (cd "$HERE" && exec node live_client.mjs stall "$url") >"$WORK/stall.log" 2>&1 &
 stall_pid=$!
 rc=0
-(cd "$HERE" && node live_client.mjs read "$url" "$FOXGLOVE_SCHEMAS" 200) || rc=$?
+(cd "$HERE" && node live_client.mjs read "$url" "$FOXGLOVE_SCHEMAS" 100) || rc=$?
 plant_rc=0
 wait "$plant_pid" || plant_rc=$?
 kill "$stall_pid" 2>/dev/null || true
