@@ -89,7 +89,7 @@ fi
 rm -f "$npm_log"
 ts_versions=$(cd "$HERE" && node -e '
 const v = (p) => JSON.parse(require("fs").readFileSync(`node_modules/${p}/package.json`)).version;
-console.log(`@mcap/core ${v("@mcap/core")}, @foxglove/wasm-zstd ${v("@foxglove/wasm-zstd")}`);') ||
+console.log(`@mcap/core ${v("@mcap/core")}, @foxglove/wasm-zstd ${v("@foxglove/wasm-zstd")}, @foxglove/ws-protocol ${v("@foxglove/ws-protocol")}, ws ${v("ws")}`);') ||
     die "cannot read the installed versions under $HERE/node_modules"
 echo "interop: typescript: $ts_versions"
 
