@@ -148,9 +148,12 @@ pub fn run(opts: RunOptions) -> Result<RunResult> {
         rsus: rsu_ids.len(),
     };
     let services = RunServices::build(&nodes, Role::Creator, size, &ids)?;
+    let ports = PlantPorts::open(&services)?;
+    // After the plant's `done` listener exists, so that the watch's notifier finds it
+    // whole when it is made: on the semaphore, a full bench run hung with the plant
+    // parked in `await_done` and the watch's wake-ups not reaching it (issue 17).
     // Dropped before `_cleanup` removes the domain's files.
     let _watch = transport::DoneWatch::start(&d.domain, size, opts.wake, lockstep::DONE_POLL)?;
-    let ports = PlantPorts::open(&services)?;
     let services_s = started.elapsed().as_secs_f64();
     let child_args = ChildArgs {
         run_id: d.run_id.clone(),
